@@ -1,0 +1,163 @@
+"""The DecQN learner: a jit-compiled SGD step on batches from Reverb, priority updates, target updates.
+
+The step is pipelined: batch k+1 is dispatched to XLA before the priorities of batch k are fetched and written
+back to Reverb, so the Python work of one step (sampling, conversion, the priority RPC, logging) overlaps the
+device work of the next instead of adding to it.
+"""
+import time
+from typing import Any, Dict, Iterator, List, NamedTuple, Optional, Tuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import reverb
+from absl import logging
+from acme import core
+from acme.utils import counting, loggers
+
+from decqn_acme.agents.decqn import losses
+from decqn_acme.agents.decqn.config import DecQNConfig
+from decqn_acme.agents.decqn.networks import DecQNNetworks, Params
+
+
+class TrainingState(NamedTuple):
+  params: Params
+  target_params: Params
+  opt_state: optax.OptState
+  steps: jnp.ndarray  # learner steps taken (drives the periodic target update)
+  rng: jax.Array
+
+
+class NonFiniteLossError(RuntimeError):
+  """The loss became NaN or inf: training stops, the last good checkpoint is kept."""
+
+
+def make_optimizer(config: DecQNConfig) -> optax.GradientTransformation:
+  return optax.chain(optax.clip_by_global_norm(config.max_gradient_norm),
+                     optax.adam(config.learning_rate, eps=config.adam_eps))
+
+
+def init_training_state(networks: DecQNNetworks, config: DecQNConfig, key: jax.Array) -> TrainingState:
+  init_key, rng = jax.random.split(key)
+  params = networks.init(init_key)
+  return TrainingState(params=params, target_params=params, opt_state=make_optimizer(config).init(params),
+                       steps=jnp.zeros((), jnp.int32), rng=rng)
+
+
+def make_sgd_step(networks: DecQNNetworks, config: DecQNConfig):
+  """(state, batch) -> (state, priorities, metrics), pure and jit-compiled."""
+  optimizer = make_optimizer(config)
+
+  def loss_fn(params, target_params, batch, key):
+    return losses.decqn_loss(networks, config, params, target_params, batch, key)
+
+  def sgd_step(state: TrainingState, batch: losses.Batch):
+    rng, key = jax.random.split(state.rng)
+    batch = batch._replace(action=networks.layout.encode(batch.action))
+    grads, (priorities, metrics) = jax.grad(loss_fn, has_aux=True)(state.params, state.target_params, batch, key)
+    updates, opt_state = optimizer.update(grads, state.opt_state, state.params)
+    params = optax.apply_updates(state.params, updates)
+    steps = state.steps + 1
+    target_params = optax.periodic_update(params, state.target_params, steps, config.target_update_period)
+    metrics["grad_norm"] = optax.global_norm(grads)
+    return TrainingState(params, target_params, opt_state, steps, rng), priorities, metrics
+
+  return jax.jit(sgd_step)
+
+
+def sample_to_batch(sample: reverb.ReplaySample, importance_sampling_exponent: float,
+                    prioritized: bool) -> losses.Batch:
+  """Reverb sample of Acme Transitions -> Batch with normalised importance weights (1/(N p))^beta / max."""
+  data = sample.data
+  if prioritized:
+    probabilities = np.asarray(sample.info.probability, dtype=np.float64)
+    table_size = np.asarray(sample.info.table_size, dtype=np.float64)
+    weights = (table_size * probabilities) ** (-importance_sampling_exponent)
+    weights = (weights / weights.max()).astype(np.float32)
+  else:
+    weights = np.ones(np.shape(data.reward), np.float32)
+  return losses.Batch(observation=data.observation, action=data.action, reward=data.reward,
+                      discount=data.discount, next_observation=data.next_observation, weights=weights)
+
+
+class DecQNLearner(core.Learner):
+  """Consumes Reverb samples, steps the jit'd update, writes |TD| priorities back, serves its parameters."""
+
+  def __init__(self, networks: DecQNNetworks, config: DecQNConfig, iterator: Iterator[reverb.ReplaySample],
+               random_key: jax.Array, replay_client: Optional[reverb.Client] = None, table_name: str = "priority_table",
+               counter: Optional[counting.Counter] = None, logger: Optional[loggers.Logger] = None,
+               log_every_seconds: float = 10.0):
+    self._networks = networks
+    self._config = config
+    self._iterator = iterator
+    self._client = replay_client
+    self._table = table_name
+    self._counter = counter or counting.Counter()
+    self._logger = logger or loggers.NoOpLogger()
+    self._log_every = log_every_seconds
+    self._sgd_step = make_sgd_step(networks, config)
+    self._state = init_training_state(networks, config, random_key)
+    self._pending: Optional[Tuple[np.ndarray, jnp.ndarray, Dict[str, jnp.ndarray]]] = None
+    self._last_metrics: Dict[str, float] = {}
+    self._last_log_time = time.time()
+    self._steps_at_last_log = 0
+    self._host_steps = 0
+
+  @property
+  def state(self) -> TrainingState:
+    return self._state
+
+  @property
+  def num_steps(self) -> int:
+    """Learner steps taken, counted on the host (no device sync)."""
+    return self._host_steps
+
+  def step(self) -> None:
+    sample = next(self._iterator)
+    batch = sample_to_batch(sample, self._config.importance_sampling_exponent, self._config.prioritized)
+    self._state, priorities, metrics = self._sgd_step(self._state, batch)
+    previous, self._pending = self._pending, (np.asarray(sample.info.key), priorities, metrics)
+    self._host_steps += 1
+    if previous is not None:
+      self._finish(*previous)
+
+  def flush(self) -> None:
+    """Writes back the priorities of the last dispatched step (call before saving or stopping)."""
+    if self._pending is not None:
+      pending, self._pending = self._pending, None
+      self._finish(*pending)
+
+  def _finish(self, keys: np.ndarray, priorities: jnp.ndarray, metrics: Dict[str, jnp.ndarray]) -> None:
+    priorities, metrics = jax.device_get((priorities, metrics))
+    if not np.isfinite(metrics["loss"]):
+      raise NonFiniteLossError(f"non-finite loss {metrics['loss']} at learner step {self._host_steps}; "
+                               "stopping and keeping the last good checkpoint")
+    if self._config.prioritized and self._client is not None:
+      self._client.mutate_priorities(self._table, updates=dict(zip(keys.tolist(), priorities.tolist())))
+    counts = self._counter.increment(steps=1)
+    self._last_metrics = {k: float(v) for k, v in metrics.items()}
+    now = time.time()
+    if now - self._last_log_time >= self._log_every:
+      steps = counts.get("learner_steps", self._host_steps)
+      rate = (self._host_steps - self._steps_at_last_log) / (now - self._last_log_time)
+      self._logger.write({**counts, **self._last_metrics, "learner_steps": steps, "steps_per_second": rate,
+                          "sgd_steps_per_s": rate})
+      self._last_log_time, self._steps_at_last_log = now, self._host_steps
+
+  @property
+  def last_metrics(self) -> Dict[str, float]:
+    return dict(self._last_metrics)
+
+  def get_variables(self, names: List[str]) -> List[Any]:
+    return [self._state.params for _ in names]
+
+  def save(self) -> TrainingState:
+    self.flush()
+    return jax.device_get(self._state)
+
+  def restore(self, state: TrainingState) -> None:
+    self._state = jax.tree_util.tree_map(jnp.asarray, TrainingState(*state))
+    self._host_steps = int(self._state.steps)
+    self._steps_at_last_log = self._host_steps
+    logging.info("learner restored at step %d", self._host_steps)
