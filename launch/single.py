@@ -51,6 +51,7 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
           flush=True)
 
   def save() -> None:
+    learning_actor.wait()
     checkpointer.save(counter.get_counts().get("actor_steps", 0),
                       {"learner": learner.save(), "counter": counter.save()})
 
@@ -75,6 +76,7 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
     while True:
       steps = counter.get_counts().get("actor_steps", 0)
       if steps >= next_eval:
+        learning_actor.wait()
         progress.latest_eval = evaluator.evaluate(steps)["episode_return"]
         next_eval = (steps // config.eval_every + 1) * config.eval_every
         progress.maybe_print(steps, learner.num_steps, force=True)
@@ -89,6 +91,7 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
     print(f"[decqn] error: {error}", flush=True)
     exit_code = 1
   except KeyboardInterrupt:
+    learning_actor.wait()
     print("[decqn] interrupted: saving a checkpoint; rerun the same command to resume", flush=True)
     save()
     exit_code = 130

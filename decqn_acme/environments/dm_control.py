@@ -1,8 +1,16 @@
-"""DeepMind Control Suite tasks as flat float32 observation vectors."""
+"""DeepMind Control Suite tasks: flat float32 observation vectors (obs='state') or stacked frames (obs='pixels').
+
+obs='pixels' is built by decqn_acme/environments/pixels.py: uint8 [84, 84, 9] (3 stacked 84x84 RGB renders).
+"""
 from typing import Tuple
 
 import dm_env
 from acme import wrappers
+
+from decqn_acme.environments import check_unused_options
+from decqn_acme.errors import ConfigError
+
+OBS_TYPES = ("state", "pixels")
 
 
 def task_names() -> Tuple[str, ...]:
@@ -19,11 +27,15 @@ def split_task(name: str) -> Tuple[str, str]:
   return matches[0]
 
 
-def make(task: str, seed: int, obs: str = "state") -> dm_env.Environment:
+def make(task: str, seed: int, obs: str = "state", **unused) -> dm_env.Environment:
   from dm_control import suite  # pylint: disable=g-import-not-at-top
-  if obs != "state":
-    raise NotImplementedError(f"obs={obs!r} for dm_control")  # pixels: see decqn_acme/environments/pixels.py
+  check_unused_options("dmc", unused)
+  if obs not in OBS_TYPES:
+    raise ConfigError(f"--obs={obs!r}: the dmc suite allows {', '.join(OBS_TYPES)}")
   domain, task_name = split_task(task)
+  if obs == "pixels":
+    from decqn_acme.environments import pixels  # pylint: disable=g-import-not-at-top
+    return pixels.make(domain, task_name, seed)
   env = suite.load(domain, task_name, task_kwargs={"random": seed})
   env = wrappers.ConcatObservationWrapper(env)
   return wrappers.SinglePrecisionWrapper(env)

@@ -1,9 +1,10 @@
 """The DecQN learner: a jit-compiled SGD step on batches from Reverb, priority updates, target updates.
 
-The step is pipelined: batch k+1 is dispatched to XLA before the priorities of batch k are fetched and written
-back to Reverb, so the Python work of one step (sampling, conversion, the priority RPC, logging) overlaps the
-device work of the next instead of adding to it.
+Python work is kept off the SGD's critical path: a background thread turns Reverb samples into device batches
+ahead of time, and another writes |TD| priorities back to Reverb, so the learner thread only runs the jit'd step.
 """
+import queue
+import threading
 import time
 from typing import Any, Dict, Iterator, List, NamedTuple, Optional, Tuple
 
@@ -81,6 +82,65 @@ def sample_to_batch(sample: reverb.ReplaySample, importance_sampling_exponent: f
                       discount=data.discount, next_observation=data.next_observation, weights=weights)
 
 
+class _Background:
+  """One daemon thread running `work(item)` for items put on a bounded queue; re-raises its error on the caller."""
+
+  def __init__(self, work, maxsize: int, name: str):
+    self._work = work
+    self._queue: "queue.Queue" = queue.Queue(maxsize=maxsize)
+    self._error: Optional[BaseException] = None
+    self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+    self._thread.start()
+
+  def _loop(self) -> None:
+    while True:
+      item = self._queue.get()
+      try:
+        if self._error is None:
+          self._work(item)
+      except BaseException as error:  # pylint: disable=broad-except  (re-raised on the learner thread)
+        self._error = error
+      finally:
+        self._queue.task_done()
+
+  def put(self, item) -> None:
+    self.check()
+    self._queue.put(item)
+
+  def join(self) -> None:
+    self._queue.join()
+    self.check()
+
+  def check(self) -> None:
+    if self._error is not None:
+      raise self._error
+
+
+class _PrefetchedBatches:
+  """Samples Reverb and builds device batches in a background thread, `size` batches ahead of the learner."""
+
+  def __init__(self, iterator: Iterator[reverb.ReplaySample], config: DecQNConfig, size: int = 2):
+    self._iterator = iterator
+    self._config = config
+    self._ready: "queue.Queue" = queue.Queue(maxsize=size)
+    self._thread = threading.Thread(target=self._loop, name="batch-prefetch", daemon=True)
+    self._thread.start()
+
+  def _loop(self) -> None:
+    try:
+      for sample in self._iterator:
+        batch = sample_to_batch(sample, self._config.importance_sampling_exponent, self._config.prioritized)
+        self._ready.put((np.asarray(sample.info.key), jax.device_put(batch)))
+    except BaseException as error:  # pylint: disable=broad-except  (handed to the learner thread)
+      self._ready.put(error)
+
+  def __next__(self) -> Tuple[np.ndarray, losses.Batch]:
+    item = self._ready.get()
+    if isinstance(item, BaseException):
+      raise item
+    return item
+
+
 class DecQNLearner(core.Learner):
   """Consumes Reverb samples, steps the jit'd update, writes |TD| priorities back, serves its parameters."""
 
@@ -88,9 +148,8 @@ class DecQNLearner(core.Learner):
                random_key: jax.Array, replay_client: Optional[reverb.Client] = None, table_name: str = "priority_table",
                counter: Optional[counting.Counter] = None, logger: Optional[loggers.Logger] = None,
                log_every_seconds: float = 10.0):
-    self._networks = networks
     self._config = config
-    self._iterator = iterator
+    self._batches = _PrefetchedBatches(iterator, config)
     self._client = replay_client
     self._table = table_name
     self._counter = counter or counting.Counter()
@@ -98,7 +157,7 @@ class DecQNLearner(core.Learner):
     self._log_every = log_every_seconds
     self._sgd_step = make_sgd_step(networks, config)
     self._state = init_training_state(networks, config, random_key)
-    self._pending: Optional[Tuple[np.ndarray, jnp.ndarray, Dict[str, jnp.ndarray]]] = None
+    self._priority_writer = _Background(self._write_priorities, maxsize=8, name="priority-writer")
     self._last_metrics: Dict[str, float] = {}
     self._last_log_time = time.time()
     self._steps_at_last_log = 0
@@ -114,36 +173,32 @@ class DecQNLearner(core.Learner):
     return self._host_steps
 
   def step(self) -> None:
-    sample = next(self._iterator)
-    batch = sample_to_batch(sample, self._config.importance_sampling_exponent, self._config.prioritized)
-    self._state, priorities, metrics = self._sgd_step(self._state, batch)
-    previous, self._pending = self._pending, (np.asarray(sample.info.key), priorities, metrics)
-    self._host_steps += 1
-    if previous is not None:
-      self._finish(*previous)
-
-  def flush(self) -> None:
-    """Writes back the priorities of the last dispatched step (call before saving or stopping)."""
-    if self._pending is not None:
-      pending, self._pending = self._pending, None
-      self._finish(*pending)
-
-  def _finish(self, keys: np.ndarray, priorities: jnp.ndarray, metrics: Dict[str, jnp.ndarray]) -> None:
+    keys, batch = next(self._batches)
+    state, priorities, metrics = self._sgd_step(self._state, batch)
     priorities, metrics = jax.device_get((priorities, metrics))
     if not np.isfinite(metrics["loss"]):
-      raise NonFiniteLossError(f"non-finite loss {metrics['loss']} at learner step {self._host_steps}; "
+      raise NonFiniteLossError(f"non-finite loss {metrics['loss']} at learner step {self._host_steps + 1}; "
                                "stopping and keeping the last good checkpoint")
+    self._state = state
+    self._host_steps += 1
     if self._config.prioritized and self._client is not None:
-      self._client.mutate_priorities(self._table, updates=dict(zip(keys.tolist(), priorities.tolist())))
+      self._priority_writer.put((keys, priorities))
     counts = self._counter.increment(steps=1)
     self._last_metrics = {k: float(v) for k, v in metrics.items()}
     now = time.time()
     if now - self._last_log_time >= self._log_every:
-      steps = counts.get("learner_steps", self._host_steps)
       rate = (self._host_steps - self._steps_at_last_log) / (now - self._last_log_time)
-      self._logger.write({**counts, **self._last_metrics, "learner_steps": steps, "steps_per_second": rate,
-                          "sgd_steps_per_s": rate})
+      self._logger.write({**counts, **self._last_metrics, "learner_steps": counts.get("learner_steps", self._host_steps),
+                          "steps_per_second": rate, "sgd_steps_per_s": rate})
       self._last_log_time, self._steps_at_last_log = now, self._host_steps
+
+  def _write_priorities(self, item: Tuple[np.ndarray, np.ndarray]) -> None:
+    keys, priorities = item
+    self._client.mutate_priorities(self._table, updates=dict(zip(keys.tolist(), priorities.tolist())))
+
+  def flush(self) -> None:
+    """Waits until every priority update has reached Reverb (call before saving or measuring priorities)."""
+    self._priority_writer.join()
 
   @property
   def last_metrics(self) -> Dict[str, float]:

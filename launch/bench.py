@@ -1,0 +1,170 @@
+"""decqn-bench: throughput of the learner and the actor loop, as ratios measured in one run.
+
+  sgd_steps_per_s_bare            the jit'd SGD step on an in-memory batch
+  sgd_steps_per_s_through_replay  the learner consuming from a real (in-process) Reverb table
+  env_steps_per_s_bare            the raw environment with random actions
+  env_steps_per_s_actor           the actor loop: policy + epsilon-greedy + NStepTransitionAdder into Reverb
+  env_steps_per_s_single_process  end to end in --launch=single pacing (one SGD step per batch/spi env steps)
+Targets (issue #2): through_replay >= 0.9 x bare; single_process >= 0.8 x (batch/spi) x sgd bare.
+"""
+import json
+import os
+import sys
+import time
+from typing import Callable, Dict
+
+import jax
+import numpy as np
+import reverb
+from absl import app, flags
+from acme import specs
+from acme.environment_loop import EnvironmentLoop
+from acme.utils import counting, loggers
+
+from decqn_acme import environments
+from decqn_acme.agents.decqn import learning, losses
+from decqn_acme.agents.decqn.builder import DecQNBuilder
+from decqn_acme.agents.decqn.config import DecQNConfig
+from decqn_acme.local_layout import LearningActor
+
+flags.DEFINE_string("env", "dmc:walker_walk", "Task to benchmark on.")
+flags.DEFINE_float("seconds", 15.0, "Seconds per measurement.")
+flags.DEFINE_string("out", "bench.json", "Where to write the JSON results.")
+flags.DEFINE_integer("batch_size", 256, "SGD batch size.")
+flags.DEFINE_integer("hidden_size", 500, "Hidden size.")
+flags.DEFINE_float("samples_per_insert", 32.0, "Samples per insert for the single-process measurement.")
+FLAGS = flags.FLAGS
+
+
+def _rate(fn: Callable[[], int], seconds: float, warmup: int = 3) -> float:
+  """Calls fn (returns the units of work it did) for `seconds` after `warmup` calls; returns units per second."""
+  for _ in range(warmup):
+    fn()
+  done, start = 0, time.perf_counter()
+  while time.perf_counter() - start < seconds:
+    done += fn()
+  return done / (time.perf_counter() - start)
+
+
+def _random_batch(spec: specs.EnvironmentSpec, batch_size: int, rng: np.random.Generator) -> losses.Batch:
+  obs_shape = (batch_size,) + spec.observations.shape
+  return losses.Batch(
+      observation=rng.normal(size=obs_shape).astype(np.float32),
+      action=rng.integers(0, spec.actions.maximum + 1, (batch_size,) + spec.actions.shape).astype(np.int32),
+      reward=rng.normal(size=batch_size).astype(np.float32),
+      discount=np.full(batch_size, 0.99 ** 2, np.float32),
+      next_observation=rng.normal(size=obs_shape).astype(np.float32),
+      weights=np.ones(batch_size, np.float32))
+
+
+def _fill(env, builder: DecQNBuilder, client: reverb.Client, num_steps: int, rng: np.random.Generator) -> None:
+  adder = builder.make_adder(client)
+  spec = env.action_spec()
+  timestep = env.reset()
+  adder.add_first(timestep)
+  for _ in range(num_steps):
+    action = rng.integers(0, spec.maximum + 1, spec.shape).astype(np.int32)
+    timestep = env.step(action)
+    adder.add(action, timestep)
+    if timestep.last():
+      timestep = env.reset()
+      adder.add_first(timestep)
+
+
+def benchmark(env_name: str, seconds: float, batch_size: int, hidden_size: int,
+              samples_per_insert: float) -> Dict[str, float]:
+  config = DecQNConfig(env=env_name, batch_size=batch_size, hidden_size=hidden_size, min_replay_size=2000,
+                       samples_per_insert=samples_per_insert).validate()
+  builder = DecQNBuilder(config)
+  make_env = lambda seed: environments.make_environment(env_name, seed=seed, num_bins=config.num_bins)
+  env = make_env(0)
+  spec = specs.make_environment_spec(env)
+  networks = builder.make_networks(spec)
+  rng = np.random.default_rng(0)
+  results: Dict[str, float] = {"env": env_name, "batch_size": batch_size, "hidden_size": hidden_size,
+                               "samples_per_insert": samples_per_insert, "jax_devices": str(jax.devices())}
+
+  # 1. The bare jit'd step on one in-memory batch (priorities fetched each step, as the learner does).
+  sgd_step = learning.make_sgd_step(networks, config)
+  state = learning.init_training_state(networks, config, jax.random.PRNGKey(0))
+  batch = jax.device_put(_random_batch(spec, batch_size, rng))
+  holder = {"state": state}
+
+  def bare() -> int:
+    holder["state"], priorities, _ = sgd_step(holder["state"], batch)
+    jax.block_until_ready(priorities)
+    return 1
+
+  results["sgd_steps_per_s_bare"] = _rate(bare, seconds)
+
+  # 2. The learner through a real Reverb table.
+  server = reverb.Server([builder.make_replay_table(spec, rate_limited=False)], port=None)
+  address = f"localhost:{server.port}"
+  client = reverb.Client(address)
+  _fill(env, builder, client, 20_000, rng)
+  learner = builder.make_learner(networks, builder.make_dataset_iterator(address), client, jax.random.PRNGKey(1))
+
+  def through_replay() -> int:
+    learner.step()
+    return 1
+
+  results["sgd_steps_per_s_through_replay"] = _rate(through_replay, seconds, warmup=10)
+  learner.flush()
+  results["ratio_through_replay_vs_bare"] = results["sgd_steps_per_s_through_replay"] / results["sgd_steps_per_s_bare"]
+
+  # 3. The bare environment and the actor loop (no learning).
+  action_spec = env.action_spec()
+  env_state = {"timestep": env.reset()}
+
+  def bare_env() -> int:
+    action = rng.integers(0, action_spec.maximum + 1, action_spec.shape).astype(np.int32)
+    timestep = env.step(action)
+    if timestep.last():
+      timestep = env.reset()
+    env_state["timestep"] = timestep
+    return 1
+
+  results["env_steps_per_s_bare"] = _rate(bare_env, seconds / 3, warmup=10)
+  actor = builder.make_actor(networks, learner, seed=0, adder=builder.make_adder(client), update_period=1,
+                             asynchronous=False)
+  loop = EnvironmentLoop(make_env(1), actor, counter=counting.Counter(), logger=loggers.NoOpLogger())
+  results["env_steps_per_s_actor"] = _rate(lambda: loop.run_episode()["episode_length"], seconds, warmup=1)
+
+  # 4. End to end single-process: acting + inserting + one paced SGD step per batch/spi env steps.
+  paced = LearningActor(builder.make_actor(networks, learner, seed=2, adder=builder.make_adder(client),
+                                           update_period=1, asynchronous=False), learner, config)
+  paced_loop = EnvironmentLoop(make_env(2), paced, counter=counting.Counter(), logger=loggers.NoOpLogger())
+  paced_loop.run_episode()  # warm up past the min replay size of this fresh pacing count
+  paced_loop.run_episode()
+  results["env_steps_per_s_single_process"] = _rate(lambda: paced_loop.run_episode()["episode_length"], seconds * 2,
+                                                    warmup=0)
+  env_steps_per_sgd = batch_size / samples_per_insert
+  results["env_steps_per_sgd_step"] = env_steps_per_sgd
+  results["ratio_single_process_vs_sgd_bound"] = (
+      results["env_steps_per_s_single_process"] / (env_steps_per_sgd * results["sgd_steps_per_s_bare"]))
+  learner.flush()
+  server.stop()
+  return results
+
+
+def main(argv) -> None:
+  del argv
+  results = benchmark(FLAGS.env, FLAGS.seconds, FLAGS.batch_size, FLAGS.hidden_size, FLAGS.samples_per_insert)
+  text = json.dumps(results, indent=2)
+  print(text)
+  os.makedirs(os.path.dirname(os.path.abspath(FLAGS.out)), exist_ok=True)
+  with open(FLAGS.out, "w") as f:
+    f.write(text + "\n")
+  targets_met = (results["ratio_through_replay_vs_bare"] >= 0.9 and
+                 results["ratio_single_process_vs_sgd_bound"] >= 0.8)
+  print(f"[bench] through_replay/bare = {results['ratio_through_replay_vs_bare']:.3f} (target >= 0.9); "
+        f"single_process/(8 x bare) = {results['ratio_single_process_vs_sgd_bound']:.3f} (target >= 0.8); "
+        f"targets {'met' if targets_met else 'NOT met'}", file=sys.stderr)
+
+
+def run() -> None:
+  app.run(main)
+
+
+if __name__ == "__main__":
+  run()
