@@ -6,7 +6,6 @@ import re
 from typing import Any, Optional, Tuple
 
 import jax
-import numpy as np
 
 
 class Checkpointer:
@@ -18,7 +17,7 @@ class Checkpointer:
     os.makedirs(directory, exist_ok=True)
 
   def save(self, step: int, state: Any) -> str:
-    state = jax.tree_util.tree_map(np.asarray, jax.device_get(state))
+    state = jax.device_get(state)  # device arrays -> numpy; Python numbers stay Python numbers
     path = os.path.join(self._directory, f"ckpt-{step:012d}.pkl")
     tmp = path + ".tmp"
     with open(tmp, "wb") as f:

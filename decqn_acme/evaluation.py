@@ -1,20 +1,21 @@
 """Greedy evaluation: N episodes with epsilon 0, logged as one row (mean and std of the return)."""
-from typing import Dict, Optional
+from typing import Dict, Optional, Sequence
 
 import dm_env
 import numpy as np
 from acme import core
 from acme.environment_loop import EnvironmentLoop
 from acme.utils import counting, loggers
+from acme.utils.observers import EnvLoopObserver
 
 
 class Evaluator:
   """Runs `num_episodes` greedy episodes with Acme's EnvironmentLoop and logs their mean and std."""
 
   def __init__(self, environment: dm_env.Environment, actor: core.Actor, counter: counting.Counter,
-               logger: loggers.Logger, num_episodes: int):
+               logger: loggers.Logger, num_episodes: int, observers: Sequence[EnvLoopObserver] = ()):
     self._loop = EnvironmentLoop(environment, actor, counter=counting.Counter(), logger=loggers.NoOpLogger(),
-                                 should_update=False, label="evaluator")
+                                 should_update=False, label="evaluator", observers=observers)
     self._actor = actor
     self._counter = counter
     self._logger = logger

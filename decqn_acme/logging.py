@@ -1,22 +1,63 @@
 """Loggers for every process: CSV under workdir/logs/<label>/logs.csv and TensorBoard under workdir/tensorboard/."""
+import csv
+import fcntl
 import math
 import os
 import sys
 import time
-from typing import Optional
+from typing import Any, Dict, Optional
 
 from acme.utils import loggers
-from acme.utils.loggers import csv as csv_logger
 from acme.utils.loggers import tf_summary
 
 
-def make_logger(workdir: str, label: str, steps_key: Optional[str] = None,
-                tensorboard: bool = True) -> loggers.Logger:
-  """CSV (flushed every row, so a crash never loses a written row) plus TensorBoard scalars."""
-  destinations = [csv_logger.CSVLogger(workdir, label=label, add_uid=False, flush_every=1)]
+class SharedCSVLogger(loggers.Logger):
+  """Appends rows to `<workdir>/logs/<label>/logs.csv`, safe for several processes writing one file.
+
+  Unlike Acme's CSVLogger, each row is written under an exclusive file lock and flushed, the header is written
+  once by whoever finds the file empty, and a resumed run (or another actor process) reuses the existing header,
+  so N actors and a restarted run all append to one consistent file.
+  """
+
+  def __init__(self, workdir: str, label: str, extra: Optional[Dict[str, Any]] = None):
+    directory = os.path.join(workdir, "logs", label)
+    os.makedirs(directory, exist_ok=True)
+    self.file_path = os.path.join(directory, "logs.csv")
+    self._extra = dict(extra or {})
+    self._fields: Optional[list] = None
+
+  def write(self, data: loggers.LoggingData) -> None:
+    row = {**self._extra, **loggers.to_numpy(data)}
+    with open(self.file_path, "a+", newline="") as f:
+      fcntl.flock(f, fcntl.LOCK_EX)
+      try:
+        if self._fields is None:
+          f.seek(0)
+          header = f.readline().strip()
+          self._fields = header.split(",") if header else sorted(row)
+          if not header:
+            csv.writer(f).writerow(self._fields)
+        f.seek(0, os.SEEK_END)
+        csv.DictWriter(f, fieldnames=self._fields, extrasaction="ignore").writerow(row)
+        f.flush()
+      finally:
+        fcntl.flock(f, fcntl.LOCK_UN)
+
+  def close(self) -> None:
+    pass
+
+
+def make_logger(workdir: str, label: str, steps_key: Optional[str] = None, tensorboard: bool = True,
+                extra: Optional[Dict[str, Any]] = None) -> loggers.Logger:
+  """CSV (locked and flushed every row, so a crash never loses a written row) plus TensorBoard scalars.
+
+  `extra` columns (e.g. actor_id) are added to every CSV row.
+  """
+  destinations = [SharedCSVLogger(workdir, label, extra)]
   if tensorboard:
-    destinations.append(tf_summary.TFSummaryLogger(os.path.join(workdir, "tensorboard", label), label=label,
-                                                   steps_key=steps_key))
+    suffix = "".join(f"_{k}{v}" for k, v in sorted((extra or {}).items()))
+    destinations.append(tf_summary.TFSummaryLogger(os.path.join(workdir, "tensorboard", label + suffix),
+                                                   label=label, steps_key=steps_key))
   return loggers.NoneFilter(loggers.Dispatcher(destinations, serialize_fn=loggers.to_numpy))
 
 

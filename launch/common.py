@@ -9,6 +9,7 @@ import dm_env
 from acme import specs
 
 from decqn_acme import environments
+from decqn_acme.environments import memory
 from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.errors import ConfigError
 from launch.flags import RunOptions
@@ -34,6 +35,7 @@ def validate(config: DecQNConfig, options: RunOptions) -> specs.EnvironmentSpec:
   finally:
     env.close()
   config.validate(num_action_dims=spec.actions.shape[0])
+  memory.check_replay_fits(spec.observations, config.max_replay_size, config.n_step)
   return spec
 
 

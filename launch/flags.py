@@ -49,6 +49,10 @@ flags.DEFINE_string("workdir", None, "Run directory (config.json, logs/, tensorb
 flags.DEFINE_string("launch", "single", "single | local_mp | local_mt (distributed launches: issue 3).")
 flags.DEFINE_float("obs_noise", 0.0, "Std of additive Gaussian observation noise.")
 flags.DEFINE_float("reward_noise", 0.0, "Std of additive Gaussian reward noise.")
+flags.DEFINE_string("variant", None, "Matrix games: 1step | 1kstep (penalty, climbing).")
+flags.DEFINE_float("k", None, "Matrix games: the penalty game's cost k <= 0 (default -100).")
+flags.DEFINE_string("reward_space", None, "Matrix games, 1kstep: action | state.")
+flags.DEFINE_integer("max_episode_steps", None, "gym / metaworld: episode length override.")
 flags.DEFINE_float("checkpoint_every_seconds", 300.0, "Seconds between checkpoints.")
 flags.DEFINE_float("progress_every_seconds", 5.0, "Seconds between terminal progress lines.")
 flags.DEFINE_float("learner_log_every_seconds", 10.0, "Seconds between learner CSV/TensorBoard rows.")
@@ -81,7 +85,9 @@ def config_from_flags() -> DecQNConfig:
 
 def run_options_from_flags(config: DecQNConfig) -> RunOptions:
   workdir = FLAGS.workdir or os.path.join("runs", config.env.replace(":", "_"), f"seed{config.seed}")
-  env_options = EnvironmentOptions(obs=config.obs, obs_noise=FLAGS.obs_noise, reward_noise=FLAGS.reward_noise)
+  env_options = EnvironmentOptions.create(obs=config.obs, obs_noise=FLAGS.obs_noise, reward_noise=FLAGS.reward_noise,
+                                          variant=FLAGS.variant, k=FLAGS.k, reward_space=FLAGS.reward_space,
+                                          max_episode_steps=FLAGS.max_episode_steps)
   return RunOptions(workdir=os.path.abspath(workdir), launch=FLAGS.launch, env_options=env_options,
                     checkpoint_every_seconds=FLAGS.checkpoint_every_seconds,
                     progress_every_seconds=FLAGS.progress_every_seconds,

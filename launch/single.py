@@ -12,6 +12,7 @@ from acme import specs
 from acme.environment_loop import EnvironmentLoop
 from acme.utils import counting
 
+from decqn_acme import environments
 from decqn_acme.agents.decqn.builder import DecQNBuilder
 from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.agents.decqn.learning import NonFiniteLossError
@@ -63,13 +64,15 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
                                  start_learner_steps=learner.num_steps,
                                  on_step=lambda env_steps, sgd_steps: progress.maybe_print(env_steps, sgd_steps))
   loop = EnvironmentLoop(env, learning_actor, counter=counting.Counter(counter, "actor", time_delta=0.0),
-                         logger=make_logger(options.workdir, "actor", "actor_steps"), label="actor")
+                         logger=make_logger(options.workdir, "actor", "actor_steps"), label="actor",
+                         observers=environments.make_observers(config.env))
   eval_actor = builder.make_actor(networks, learner, config.seed + 1, evaluation=True, update_period=1,
                                   asynchronous=False)
   evaluator = Evaluator(eval_env, eval_actor, counter, make_logger(options.workdir, "evaluator", "actor_steps"),
-                        config.eval_episodes)
+                        config.eval_episodes, observers=environments.make_observers(config.env))
 
-  next_eval = (start_steps // config.eval_every) * config.eval_every if start_steps else 0
+  # A resumed run evaluated at its last step already: continue the curve at the next multiple of eval_every.
+  next_eval = (start_steps // config.eval_every + 1) * config.eval_every if start_steps else 0
   last_checkpoint = time.time()
   exit_code = 0
   try:

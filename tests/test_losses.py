@@ -311,15 +311,13 @@ def test_decqn_loss_end_to_end(overrides):
   target_params = networks.init(jax.random.PRNGKey(1))
   batch = _random_batch(np.random.default_rng(0), 6, obs_shape, 3, networks.layout.out_bins, pixels,
                         out_dims=networks.layout.out_dims)
-  grad_fn = jax.jit(jax.grad(lambda p: losses.decqn_loss(networks, config, p, target_params, batch,
-                                                         jax.random.PRNGKey(2)), has_aux=True))
-  loss, (priorities, metrics) = losses.decqn_loss(networks, config, params, target_params, batch,
-                                                  jax.random.PRNGKey(2))
+  loss_fn = lambda p, tp: losses.decqn_loss(networks, config, p, tp, batch, jax.random.PRNGKey(2))
+  (loss, (priorities, metrics)), (grads, target_grads) = jax.jit(
+      jax.value_and_grad(loss_fn, argnums=(0, 1), has_aux=True))(params, target_params)
   assert np.isfinite(float(loss)) and float(loss) > 0
   assert priorities.shape == (6,)
   assert np.all(np.isfinite(np.asarray(priorities))) and np.all(np.asarray(priorities) >= 0)
   assert set(metrics) >= {"loss", "q_mean", "td_abs_mean", "priority_mean"}
-  grads, _ = grad_fn(params)
   # Gradient reaches both critics (leading axis of the critic leaves) and, for pixels, the shared encoder.
   for c in range(config.num_critics):
     norm = sum(float(jnp.sum(jnp.square(g[c]))) for g in jax.tree_util.tree_leaves(grads["critics"]))
@@ -327,8 +325,6 @@ def test_decqn_loss_end_to_end(overrides):
   if pixels:
     assert sum(float(jnp.sum(jnp.square(g))) for g in jax.tree_util.tree_leaves(grads["encoder"])) > 0
   # The target parameters receive no gradient.
-  target_grads = jax.grad(lambda tp: losses.decqn_loss(networks, config, params, tp, batch,
-                                                       jax.random.PRNGKey(2))[0])(target_params)
   assert all(float(jnp.abs(g).max()) == 0.0 for g in jax.tree_util.tree_leaves(target_grads))
 
 

@@ -99,4 +99,10 @@ def make_environment(name: str, seed: int, num_bins: int,
   return wrappers.DiscretizeActionWrapper(env, num_bins)
 
 
+def make_observers(name: str) -> list:
+  """Acme EnvLoopObservers adding suite-specific episode metrics (MetaWorld: 'success')."""
+  suite, _ = split_name(name)
+  return list(getattr(_suite_module(suite), "make_observers", lambda: [])())
+
+
 EnvironmentFactory = Callable[[int], dm_env.Environment]

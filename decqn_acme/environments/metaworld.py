@@ -91,3 +91,7 @@ def make(task: str, seed: int, obs: str = "state", max_episode_steps: Optional[i
   kwargs = {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
   env = gymnasium.make("Meta-World/MT1", env_name=task, seed=int(seed), disable_env_checker=True, **kwargs)
   return MetaWorldEnvironment(env, seed=seed)
+
+
+def make_observers() -> list:
+  return [SuccessObserver()]

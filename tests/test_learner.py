@@ -1,0 +1,180 @@
+"""DecQNLearner through a real in-process Reverb table: TD error goes down, priorities are written back, the target
+network is a periodic hard copy, and save()/restore() round-trips."""
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import reverb
+
+from decqn_acme.agents.decqn import losses
+from decqn_acme.agents.decqn.builder import TABLE, DecQNBuilder
+from decqn_acme.agents.decqn.config import DecQNConfig
+from decqn_acme.checkpointing import Checkpointer
+
+import fakes
+
+CONFIG = DecQNConfig(hidden_size=32, batch_size=32, min_replay_size=64, max_replay_size=10_000,
+                     learning_rate=1e-3, target_update_period=5, prefetch_size=1, n_step=3)
+ENV_KWARGS = dict(obs_shape=(4,), num_dims=2, num_bins=3, episode_length=25)
+
+
+class Setup:
+  """Replay server filled with fake-environment transitions, and a learner reading from it."""
+
+  def __init__(self, config: DecQNConfig, num_episodes: int = 6):
+    self.config = config.validate(num_action_dims=2)
+    self.env = fakes.FakeEnvironment(**ENV_KWARGS)
+    self.spec = fakes.specs.make_environment_spec(self.env)
+    self.builder = DecQNBuilder(self.config)
+    self.server = reverb.Server([self.builder.make_replay_table(self.spec, rate_limited=False)], port=None)
+    self.address = f"localhost:{self.server.port}"
+    self.client = reverb.Client(self.address)
+    adder = self.builder.make_adder(self.client)
+    fakes.run_episodes(self.env, adder, num_episodes=num_episodes, seed=0)
+    adder.reset()
+    self.networks = self.builder.make_networks(self.spec)
+    self.sampled_keys = set()
+
+  def make_learner(self, seed: int = 0):
+    def recording(iterator):
+      for sample in iterator:
+        self.sampled_keys.update(np.asarray(sample.info.key).tolist())
+        yield sample
+    iterator = recording(self.builder.make_dataset_iterator(self.address))
+    return self.builder.make_learner(self.networks, iterator, self.client, jax.random.PRNGKey(seed))
+
+  def priorities(self, num_samples: int = 600):
+    """key -> priority for the items seen in `num_samples` plain-client samples."""
+    return {s.info.key: s.info.priority for s in fakes.sample_items(self.client, TABLE, num_samples)}
+
+  def fixed_batch(self, num_samples: int = 64) -> losses.Batch:
+    tr = fakes.stack_transitions(fakes.sample_items(self.client, TABLE, num_samples))
+    return losses.Batch(observation=tr.observation, action=self.networks.layout.encode(tr.action), reward=tr.reward,
+                        discount=tr.discount, next_observation=tr.next_observation,
+                        weights=np.ones(num_samples, np.float32))
+
+  def close(self):
+    self.server.stop()
+
+
+@pytest.fixture
+def setup():
+  s = Setup(CONFIG)
+  yield s
+  s.close()
+
+
+def _mean_abs_td(setup, state, batch):
+  _, (priorities, metrics) = losses.decqn_loss(setup.networks, setup.config, state.params, state.target_params,
+                                               batch, jax.random.PRNGKey(0))
+  return float(np.mean(priorities))
+
+
+def _tree_equal(a, b):
+  la, lb = jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)
+  return len(la) == len(lb) and all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(la, lb))
+
+
+def test_replay_holds_adder_transitions(setup):
+  size = fakes.table_size(setup.client, TABLE)
+  # 25-step episodes with n = 3: 25 + (n - 1) items per episode (two short ones at the start).
+  assert size == 6 * 27
+  assert set(setup.priorities(300).values()) == {1.0}  # the adder inserts with priority 1
+
+
+def test_learner_updates_priorities_of_sampled_items(setup):
+  before = setup.priorities()
+  assert set(before.values()) == {1.0}
+  learner = setup.make_learner()
+  for _ in range(6):
+    learner.step()
+  learner.flush()
+  after = setup.priorities(1500)
+  changed = {k for k, p in after.items() if p != 1.0}
+  assert changed, "no priority was written back to the table"
+  # Only items the learner sampled were changed, and every sampled item that we saw again was changed.
+  assert changed <= setup.sampled_keys
+  seen_sampled = set(after) & setup.sampled_keys
+  assert seen_sampled and seen_sampled <= changed
+  assert all(np.isfinite(p) and p >= 0 for p in after.values())
+  assert learner.num_steps == 6 and int(learner.state.steps) == 6
+
+
+def test_uniform_replay_leaves_priorities_alone():
+  s = Setup(dataclasses.replace(CONFIG, prioritized=False), num_episodes=3)
+  try:
+    learner = s.make_learner()
+    for _ in range(3):
+      learner.step()
+    learner.flush()
+    assert set(s.priorities(300).values()) == {1.0}
+  finally:
+    s.close()
+
+
+def test_learner_reduces_td_error_on_a_fixed_batch():
+  config = dataclasses.replace(CONFIG, target_update_period=1000)  # fixed target: pure regression
+  s = Setup(config)
+  try:
+    batch = s.fixed_batch()
+    learner = s.make_learner()
+    initial = learner.state
+    before = _mean_abs_td(s, initial, batch)
+    for _ in range(60):
+      learner.step()
+    learner.flush()
+    assert _tree_equal(learner.state.target_params, initial.target_params)
+    after = _mean_abs_td(s, learner.state, batch)
+    assert after < 0.7 * before, (before, after)
+    assert np.isfinite(learner.last_metrics["loss"])
+  finally:
+    s.close()
+
+
+def test_target_params_are_a_periodic_hard_copy(setup):
+  period = setup.config.target_update_period  # 5
+  learner = setup.make_learner()
+  assert _tree_equal(learner.state.target_params, learner.state.params)  # step 0: target = online
+  last_copy = learner.state.params
+  for step in range(1, 2 * period + 2):
+    learner.step()
+    state = learner.state
+    assert int(state.steps) == step
+    if step % period == 0:
+      assert _tree_equal(state.target_params, state.params), f"target != online right after step {step}"
+      assert not _tree_equal(state.target_params, last_copy)
+      last_copy = state.params
+    else:
+      assert not _tree_equal(state.target_params, state.params), f"target == online after step {step}"
+      assert _tree_equal(state.target_params, last_copy), f"target moved between copies at step {step}"
+  learner.flush()
+
+
+def test_save_restore_round_trip(setup, tmp_path):
+  learner = setup.make_learner(seed=0)
+  for _ in range(7):
+    learner.step()
+  saved = learner.save()
+  assert int(saved.steps) == 7
+
+  path = Checkpointer(str(tmp_path)).save(learner.num_steps, saved)
+  assert path.endswith(".pkl")
+  step, loaded = Checkpointer(str(tmp_path)).latest()
+  assert step == 7
+
+  fresh = setup.make_learner(seed=1)
+  assert not _tree_equal(fresh.state.params, saved.params)
+  fresh.restore(loaded)
+  assert fresh.num_steps == 7 and int(fresh.state.steps) == 7
+  for field in ("params", "target_params", "opt_state", "rng"):
+    assert _tree_equal(getattr(fresh.state, field), getattr(saved, field)), field
+
+  # The restored learner continues from there: one step on the same batch gives identical results.
+  batch = setup.fixed_batch(32)
+  from decqn_acme.agents.decqn.learning import make_sgd_step
+  sgd_step = make_sgd_step(setup.networks, setup.config)
+  a, pa, _ = sgd_step(learner.state, batch)
+  b, pb, _ = sgd_step(fresh.state, batch)
+  assert _tree_equal(a.params, b.params) and np.array_equal(pa, pb) and int(b.steps) == 8
