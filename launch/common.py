@@ -27,6 +27,8 @@ def validate(config: DecQNConfig, options: RunOptions) -> specs.EnvironmentSpec:
   """Every check that can fail before a process starts; returns the environment spec."""
   if options.launch not in LAUNCH_TYPES:
     raise ConfigError(f"--launch={options.launch!r} is not supported; allowed: {', '.join(LAUNCH_TYPES)}")
+  if options.num_actors < 1:
+    raise ConfigError(f"--num_actors={options.num_actors}: must be a positive integer")
   config.validate()
   environments.check_name(config.env)
   env = environment_factory(config, options)(config.seed)

@@ -46,7 +46,8 @@ def _define_config_flags() -> None:
 _define_config_flags()
 flags.DEFINE_string("workdir", None, "Run directory (config.json, logs/, tensorboard/, checkpoints/). "
                     "Default: runs/<suite>_<task>/seed<seed>.")
-flags.DEFINE_string("launch", "single", "single | local_mp | local_mt (distributed launches: issue 3).")
+flags.DEFINE_string("launch", "single", "single | local_mp | local_mt | test_mt | test_mp | local_docker | vertex_ai.")
+flags.DEFINE_integer("num_actors", 2, "Actor processes of a distributed launch.")
 flags.DEFINE_float("obs_noise", 0.0, "Std of additive Gaussian observation noise.")
 flags.DEFINE_float("reward_noise", 0.0, "Std of additive Gaussian reward noise.")
 flags.DEFINE_string("variant", None, "Matrix games: 1step | 1kstep (penalty, climbing).")
@@ -64,6 +65,7 @@ FLAGS = flags.FLAGS
 class RunOptions:
   workdir: str
   launch: str
+  num_actors: int
   env_options: EnvironmentOptions
   checkpoint_every_seconds: float
   progress_every_seconds: float
@@ -88,7 +90,7 @@ def run_options_from_flags(config: DecQNConfig) -> RunOptions:
   env_options = EnvironmentOptions.create(obs=config.obs, obs_noise=FLAGS.obs_noise, reward_noise=FLAGS.reward_noise,
                                           variant=FLAGS.variant, k=FLAGS.k, reward_space=FLAGS.reward_space,
                                           max_episode_steps=FLAGS.max_episode_steps)
-  return RunOptions(workdir=os.path.abspath(workdir), launch=FLAGS.launch, env_options=env_options,
+  return RunOptions(workdir=os.path.abspath(workdir), launch=FLAGS.launch, num_actors=FLAGS.num_actors, env_options=env_options,
                     checkpoint_every_seconds=FLAGS.checkpoint_every_seconds,
                     progress_every_seconds=FLAGS.progress_every_seconds,
                     learner_log_every_seconds=FLAGS.learner_log_every_seconds)

@@ -35,12 +35,12 @@ class Setup:
     fakes.run_episodes(self.env, adder, num_episodes=num_episodes, seed=0)
     adder.reset()
     self.networks = self.builder.make_networks(self.spec)
-    self.sampled_keys = set()
+    self.sampled_batches = []  # key arrays of the batches the learner pulled from the dataset, in order
 
   def make_learner(self, seed: int = 0):
     def recording(iterator):
       for sample in iterator:
-        self.sampled_keys.update(np.asarray(sample.info.key).tolist())
+        self.sampled_batches.append(np.asarray(sample.info.key).tolist())
         yield sample
     iterator = recording(self.builder.make_dataset_iterator(self.address))
     return self.builder.make_learner(self.networks, iterator, self.client, jax.random.PRNGKey(seed))
@@ -88,18 +88,37 @@ def test_learner_updates_priorities_of_sampled_items(setup):
   before = setup.priorities()
   assert set(before.values()) == {1.0}
   learner = setup.make_learner()
+  states = []  # the training state each step started from
   for _ in range(6):
+    states.append(learner.state)
     learner.step()
   learner.flush()
-  after = setup.priorities(1500)
+  samples = fakes.sample_items(setup.client, TABLE, 1500)
+  after = {s.info.key: s.info.priority for s in samples}
   changed = {k for k, p in after.items() if p != 1.0}
   assert changed, "no priority was written back to the table"
-  # Only items the learner sampled were changed, and every sampled item that we saw again was changed.
-  assert changed <= setup.sampled_keys
-  seen_sampled = set(after) & setup.sampled_keys
-  assert seen_sampled and seen_sampled <= changed
+  # The learner may prefetch batches ahead (FIFO); the first 6 pulled batches are the ones it trained on.
+  assert len(setup.sampled_batches) >= 6
+  trained = set().union(*map(set, setup.sampled_batches[:6]))
+  # Exactly the items the learner trained on changed priority (among the items we saw again).
+  assert changed <= trained
+  seen_trained = set(after) & trained
+  assert len(seen_trained) > 20 and seen_trained <= changed
   assert all(np.isfinite(p) and p >= 0 for p in after.values())
   assert learner.num_steps == 6 and int(learner.state.steps) == 6
+
+  # Each written priority is the item's mean |TD| over the critics under the params of the last step that used it.
+  last_use = {k: i for i, keys in enumerate(setup.sampled_batches[:6]) for k in keys}
+  by_key = {s.info.key: s for s in samples}
+  keys = sorted(seen_trained)
+  tr = fakes.stack_transitions([by_key[k] for k in keys])
+  batch = losses.Batch(tr.observation, tr.action, tr.reward, tr.discount, tr.next_observation,
+                       np.ones(len(keys), np.float32))
+  td_of = jax.jit(lambda state: losses.decqn_loss(setup.networks, setup.config, state.params, state.target_params,
+                                                  batch, jax.random.PRNGKey(0))[1][0])
+  expected = np.stack([np.asarray(td_of(state)) for state in states])  # [step, item]
+  np.testing.assert_allclose([after[k] for k in keys], expected[[last_use[k] for k in keys], np.arange(len(keys))],
+                             rtol=1e-4, atol=1e-6)
 
 
 def test_uniform_replay_leaves_priorities_alone():
@@ -178,3 +197,21 @@ def test_save_restore_round_trip(setup, tmp_path):
   a, pa, _ = sgd_step(learner.state, batch)
   b, pb, _ = sgd_step(fresh.state, batch)
   assert _tree_equal(a.params, b.params) and np.array_equal(pa, pb) and int(b.steps) == 8
+
+
+def test_sample_to_batch_importance_weights():
+  from decqn_acme.agents.decqn.learning import sample_to_batch
+  data = fakes.types.Transition(observation=np.zeros((4, 4), np.float32), action=np.zeros((4, 2), np.int32),
+                                reward=np.arange(4, dtype=np.float32), discount=np.ones(4, np.float32),
+                                next_observation=np.ones((4, 4), np.float32), extras=())
+  info = reverb.SampleInfo(key=np.arange(4, dtype=np.uint64), probability=np.array([0.25, 0.5, 0.125, 0.125]),
+                           table_size=np.full(4, 4, np.int64), priority=np.ones(4))
+  batch = sample_to_batch(reverb.ReplaySample(info=info, data=data), importance_sampling_exponent=0.5,
+                          prioritized=True)
+  # (N p)^-0.5 = (1, 2, 0.5, 0.5)^-0.5 = (1, 0.7071, 1.4142, 1.4142); normalised by the max: (0.7071, 0.5, 1, 1).
+  np.testing.assert_allclose(batch.weights, [np.sqrt(0.5), 0.5, 1.0, 1.0], rtol=1e-6)
+  assert batch.weights.dtype == np.float32
+  np.testing.assert_array_equal(batch.reward, data.reward)
+  np.testing.assert_array_equal(batch.next_observation, data.next_observation)
+  uniform = sample_to_batch(reverb.ReplaySample(info=info, data=data), 0.5, prioritized=False)
+  np.testing.assert_array_equal(uniform.weights, np.ones(4, np.float32))

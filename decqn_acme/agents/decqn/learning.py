@@ -134,8 +134,9 @@ class _PrefetchedBatches:
     except BaseException as error:  # pylint: disable=broad-except  (handed to the learner thread)
       self._ready.put(error)
 
-  def __next__(self) -> Tuple[np.ndarray, losses.Batch]:
-    item = self._ready.get()
+  def get(self, timeout: Optional[float] = None) -> Tuple[np.ndarray, losses.Batch]:
+    """Raises queue.Empty after `timeout` seconds without a batch (e.g. the rate limiter holds the sampler)."""
+    item = self._ready.get(timeout=timeout)
     if isinstance(item, BaseException):
       raise item
     return item
@@ -172,8 +173,12 @@ class DecQNLearner(core.Learner):
     """Learner steps taken, counted on the host (no device sync)."""
     return self._host_steps
 
-  def step(self) -> None:
-    keys, batch = next(self._batches)
+  def step(self, timeout: Optional[float] = None) -> bool:
+    """One SGD step; with a timeout, returns False when no batch arrived in time (nothing was done)."""
+    try:
+      keys, batch = self._batches.get(timeout)
+    except queue.Empty:
+      return False
     state, priorities, metrics = self._sgd_step(self._state, batch)
     priorities, metrics = jax.device_get((priorities, metrics))
     if not np.isfinite(metrics["loss"]):
@@ -188,9 +193,20 @@ class DecQNLearner(core.Learner):
     now = time.time()
     if now - self._last_log_time >= self._log_every:
       rate = (self._host_steps - self._steps_at_last_log) / (now - self._last_log_time)
-      self._logger.write({**counts, **self._last_metrics, "learner_steps": counts.get("learner_steps", self._host_steps),
-                          "steps_per_second": rate, "sgd_steps_per_s": rate})
+      self._logger.write({"actor_steps": 0, **counts, **self._last_metrics,
+                          "learner_steps": counts.get("learner_steps", self._host_steps),
+                          "steps_per_second": rate, "sgd_steps_per_s": rate, **self._replay_stats(counts)})
       self._last_log_time, self._steps_at_last_log = now, self._host_steps
+    return True
+
+  def _replay_stats(self, counts: Dict[str, Any]) -> Dict[str, float]:
+    """Replay size and the samples-per-insert actually achieved (logged with each learner row)."""
+    if self._client is None:
+      return {}
+    info = self._client.server_info(timeout=1)[self._table]
+    inserts = max(int(info.rate_limiter_info.insert_stats.completed), 1)
+    samples = int(info.rate_limiter_info.sample_stats.completed)
+    return {"replay_size": int(info.current_size), "samples_per_insert_achieved": samples / inserts}
 
   def _write_priorities(self, item: Tuple[np.ndarray, np.ndarray]) -> None:
     keys, priorities = item

@@ -1,0 +1,187 @@
+"""The processes of the distributed program: counter, learner, actor and evaluator workers.
+
+Each worker builds its parts from the same DecQNBuilder factories as --launch=single and only adds what a
+process needs: a run loop that watches Launchpad's stop event, checkpoints, and the stop condition.
+"""
+import json
+import os
+import time
+from typing import Any, Callable, List, Optional
+
+import jax
+import launchpad as lp
+import reverb
+from absl import logging
+from acme import specs
+from acme.environment_loop import EnvironmentLoop
+from acme.utils import counting
+
+from decqn_acme import environments
+from decqn_acme.agents.decqn.builder import DecQNBuilder
+from decqn_acme.agents.decqn.config import DecQNConfig
+from decqn_acme.agents.decqn.learning import NonFiniteLossError
+from decqn_acme.checkpointing import Checkpointer
+from decqn_acme.evaluation import Evaluator
+from decqn_acme.logging import make_logger
+from launch.common import environment_factory, workdir_paths
+from launch.flags import RunOptions
+
+STATUS_FILE = "status.json"
+LEARNER_CHECKPOINTS = os.path.join("checkpoints", "learner")
+REPLAY_CHECKPOINTS = os.path.join("checkpoints", "replay")
+EVALUATED_AT = "evaluator_actor_steps"  # counter key: the actor step of the newest evaluation
+EVALUATIONS = "evaluator_evaluations"
+
+
+def write_status(workdir: str, **status: Any) -> None:
+  path = os.path.join(workdir, STATUS_FILE)
+  with open(path + ".tmp", "w") as f:
+    json.dump({**status, "time": time.time()}, f)
+  os.replace(path + ".tmp", path)
+
+
+def read_status(workdir: str) -> dict:
+  try:
+    with open(os.path.join(workdir, STATUS_FILE)) as f:
+      return json.load(f)
+  except (OSError, ValueError):
+    return {}
+
+
+def _exit_on_stop() -> None:
+  """Actors and evaluators hold no state worth saving and may sit in a blocking Reverb insert (the rate limiter
+  holds inserts once the learner stops sampling): on the program's stop they exit at once, never left behind."""
+  lp.register_stop_handler(lambda: os._exit(0))  # pylint: disable=protected-access
+
+
+def _stopped(timeout: float = 0.0) -> bool:
+  return lp.wait_for_stop(timeout) if timeout > 0 else lp.stop_event().is_set()
+
+
+class CounterNode(counting.Counter):
+  """The program's Acme Counter, restored from the newest learner checkpoint so counts continue on resume."""
+
+  def __init__(self, workdir: str):
+    super().__init__()
+    latest = Checkpointer(os.path.join(workdir, LEARNER_CHECKPOINTS)).latest()
+    if latest is not None:
+      self.restore(latest[1]["counter"])
+      logging.info("counter restored: %s", self.get_counts())
+
+
+class LearnerNode:
+  """Steps the learner on Reverb batches, serves parameters, checkpoints, and stops the program at num_steps."""
+
+  def __init__(self, config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec,
+               replay: reverb.Client, counter: counting.Counter, stop_program: Callable[[], None]):
+    self._config, self._options = config, options
+    self._replay, self._counter, self._stop_program = replay, counter, stop_program
+    builder = DecQNBuilder(config)
+    networks = builder.make_networks(spec)
+    self._learner = builder.make_learner(
+        networks, builder.make_dataset_iterator(replay.server_address), replay, jax.random.PRNGKey(config.seed),
+        counter=counting.Counter(counter, "learner", time_delta=1.0),
+        logger=make_logger(options.workdir, "learner", "learner_steps"),
+        log_every_seconds=options.learner_log_every_seconds)
+    self._checkpointer = Checkpointer(os.path.join(options.workdir, LEARNER_CHECKPOINTS))
+    latest = self._checkpointer.latest()
+    if latest is not None:
+      self._learner.restore(latest[1]["learner"])
+
+  def get_variables(self, names: List[str]) -> List[Any]:
+    return jax.device_get(self._learner.get_variables(names))
+
+  def save(self) -> None:
+    """Learner state + counter state in one file, then Reverb's own checkpoint of the table."""
+    state = self._learner.save()
+    counts = self._counter.save()
+    steps = int(counts["counts"].get("actor_steps", 0))
+    self._checkpointer.save(steps, {"learner": state, "counter": counts})
+    self._replay.checkpoint()
+    logging.info("checkpoint at actor step %d, learner step %d", steps, self._learner.num_steps)
+
+  def run(self) -> None:
+    last_checkpoint = last_check = time.time()
+    status = "stopped"
+    try:
+      while not _stopped():
+        self._learner.step(timeout=1.0)
+        now = time.time()
+        if now - last_check >= 1.0:
+          last_check = now
+          if self._counter.get_counts().get("actor_steps", 0) >= self._config.num_steps:
+            status = "finished"
+            break
+        if now - last_checkpoint >= self._options.checkpoint_every_seconds:
+          self.save()
+          last_checkpoint = now
+    except NonFiniteLossError as error:
+      logging.error("%s", error)
+      print(f"[decqn] error: {error}", flush=True)
+      write_status(self._options.workdir, status="non_finite_loss", message=str(error))
+      self._stop_program()
+      return
+    self.save()
+    if status == "finished":
+      self._wait_for_final_evaluation()
+    write_status(self._options.workdir, status=status, learner_steps=self._learner.num_steps,
+                 actor_steps=int(self._counter.get_counts().get("actor_steps", 0)))
+    self._stop_program()
+
+  def _wait_for_final_evaluation(self, timeout: float = 600.0) -> None:
+    deadline = time.time() + timeout
+    while time.time() < deadline and not _stopped(1.0):
+      if self._counter.get_counts().get(EVALUATED_AT, -1) >= self._config.num_steps:
+        return
+
+
+class ActorNode:
+  """An environment loop with its own seed and environment, inserting n-step transitions into Reverb."""
+
+  def __init__(self, config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec, actor_id: int,
+               replay: reverb.Client, learner: Any, counter: counting.Counter):
+    builder = DecQNBuilder(config)
+    seed = config.seed * 1000 + actor_id
+    self._config, self._counter = config, counter
+    actor = builder.make_actor(builder.make_networks(spec), learner, seed=seed, adder=builder.make_adder(replay))
+    self._logger = make_logger(options.workdir, "actor", "actor_steps", extra={"actor_id": actor_id})
+    self._loop = EnvironmentLoop(
+        environment_factory(config, options)(seed), actor,
+        counter=counting.Counter(counter, "actor", time_delta=0.0), logger=self._logger,
+        label=f"actor_{actor_id}", observers=environments.make_observers(config.env))
+
+  def run(self) -> None:
+    _exit_on_stop()
+    while not _stopped():
+      if self._counter.get_counts().get("actor_steps", 0) >= self._config.num_steps:
+        lp.wait_for_stop()  # done acting: the learner stops the program after the final evaluation
+        return
+      self._logger.write(self._loop.run_episode())
+
+
+class EvaluatorNode:
+  """Greedy episodes every eval_every actor steps, on the learner's newest parameters."""
+
+  def __init__(self, config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec, learner: Any,
+               counter: counting.Counter):
+    builder = DecQNBuilder(config)
+    seed = config.seed * 1000 + 999_983
+    self._config, self._counter = config, counter
+    actor = builder.make_actor(builder.make_networks(spec), learner, seed=seed, evaluation=True)
+    self._evaluator = Evaluator(environment_factory(config, options)(seed), actor, counter,
+                                make_logger(options.workdir, "evaluator", "actor_steps"), config.eval_episodes,
+                                observers=environments.make_observers(config.env))
+
+  def run(self) -> None:
+    _exit_on_stop()
+    counts = self._counter.get_counts()
+    evaluated_at: Optional[int] = counts.get(EVALUATED_AT) if counts.get(EVALUATIONS, 0) else None
+    every = self._config.eval_every
+    next_eval = 0 if evaluated_at is None else (evaluated_at // every + 1) * every
+    while not _stopped(0.5):
+      steps = int(self._counter.get_counts().get("actor_steps", 0))
+      if steps >= next_eval or steps >= self._config.num_steps and (evaluated_at or -1) < self._config.num_steps:
+        self._evaluator.evaluate(steps)
+        self._counter.increment(**{EVALUATED_AT: steps - (evaluated_at or 0), EVALUATIONS: 1})
+        evaluated_at = steps
+        next_eval = (steps // every + 1) * every
