@@ -48,10 +48,12 @@ def read_status(workdir: str) -> dict:
     return {}
 
 
-def _exit_on_stop() -> None:
+def _exit_on_stop(own_process: bool) -> None:
   """Actors and evaluators hold no state worth saving and may sit in a blocking Reverb insert (the rate limiter
-  holds inserts once the learner stops sampling): on the program's stop they exit at once, never left behind."""
-  lp.register_stop_handler(lambda: os._exit(0))  # pylint: disable=protected-access
+  holds inserts once the learner stops sampling): on the program's stop a node in its own process exits at once,
+  never left behind. (Threaded launches share one process: there the stopped Reverb server unblocks them.)"""
+  if own_process:
+    lp.register_stop_handler(lambda: os._exit(0))  # pylint: disable=protected-access
 
 
 def _stopped(timeout: float = 0.0) -> bool:
@@ -139,7 +141,8 @@ class ActorNode:
   """An environment loop with its own seed and environment, inserting n-step transitions into Reverb."""
 
   def __init__(self, config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec, actor_id: int,
-               replay: reverb.Client, learner: Any, counter: counting.Counter):
+               replay: reverb.Client, learner: Any, counter: counting.Counter, own_process: bool = True):
+    self._own_process = own_process
     builder = DecQNBuilder(config)
     seed = config.seed * 1000 + actor_id
     self._config, self._counter = config, counter
@@ -151,19 +154,25 @@ class ActorNode:
         label=f"actor_{actor_id}", observers=environments.make_observers(config.env))
 
   def run(self) -> None:
-    _exit_on_stop()
-    while not _stopped():
-      if self._counter.get_counts().get("actor_steps", 0) >= self._config.num_steps:
-        lp.wait_for_stop()  # done acting: the learner stops the program after the final evaluation
+    _exit_on_stop(self._own_process)
+    try:
+      while not _stopped():
+        if self._counter.get_counts().get("actor_steps", 0) >= self._config.num_steps:
+          lp.wait_for_stop()  # done acting: the learner stops the program after the final evaluation
+          return
+        self._logger.write(self._loop.run_episode())
+    except Exception:  # pylint: disable=broad-except
+      if _stopped():  # the replay server went away because the program is stopping: not a failure
         return
-      self._logger.write(self._loop.run_episode())
+      raise
 
 
 class EvaluatorNode:
   """Greedy episodes every eval_every actor steps, on the learner's newest parameters."""
 
   def __init__(self, config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec, learner: Any,
-               counter: counting.Counter):
+               counter: counting.Counter, own_process: bool = True):
+    self._own_process = own_process
     builder = DecQNBuilder(config)
     seed = config.seed * 1000 + 999_983
     self._config, self._counter = config, counter
@@ -173,7 +182,7 @@ class EvaluatorNode:
                                 observers=environments.make_observers(config.env))
 
   def run(self) -> None:
-    _exit_on_stop()
+    _exit_on_stop(self._own_process)
     counts = self._counter.get_counts()
     evaluated_at: Optional[int] = counts.get(EVALUATED_AT) if counts.get(EVALUATIONS, 0) else None
     every = self._config.eval_every

@@ -33,6 +33,22 @@ def _replay_checkpointer(directory: str):
   return reverb.checkpointers.DefaultCheckpointer(path=directory)
 
 
+def _stopping_reverb_node(*args, **kwargs):
+  """lp.ReverbNode whose server is stopped when the program stops: in threaded launches this releases actor
+  threads blocked in a rate-limited insert (in process launches the process simply ends)."""
+  import launchpad as lp  # pylint: disable=g-import-not-at-top
+
+  class StoppingReverbNode(lp.ReverbNode):
+
+    def run(self):
+      try:
+        super().run()
+      finally:
+        self._server.stop()  # pylint: disable=protected-access
+
+  return StoppingReverbNode(*args, **kwargs)
+
+
 def build_program(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec, num_actors: int,
                   launch_type: str):
   """The lp.Program; every node is built from picklable constructors so any launch type can ship it."""
@@ -42,7 +58,7 @@ def build_program(config: DecQNConfig, options: RunOptions, spec: specs.Environm
   program = lp.Program(name="decqn")
   replay_dir = os.path.join(options.workdir, nodes.REPLAY_CHECKPOINTS)
   with program.group("replay"):
-    replay = program.add_node(lp.ReverbNode(
+    replay = program.add_node(_stopping_reverb_node(
         functools.partial(_replay_tables, config, spec),
         checkpoint_ctor=functools.partial(_replay_checkpointer, replay_dir)))
   with program.group("counter"):
@@ -50,11 +66,13 @@ def build_program(config: DecQNConfig, options: RunOptions, spec: specs.Environm
   with program.group("learner"):
     learner = program.add_node(lp.CourierNode(nodes.LearnerNode, config, options, spec, replay, counter,
                                               lp.make_program_stopper(launch_type)))
+  own_process = launch_type not in ("local_mt", "test_mt")
   with program.group("actor"):
     for actor_id in range(num_actors):
-      program.add_node(lp.CourierNode(nodes.ActorNode, config, options, spec, actor_id, replay, learner, counter))
+      program.add_node(lp.CourierNode(nodes.ActorNode, config, options, spec, actor_id, replay, learner, counter,
+                                      own_process))
   with program.group("evaluator"):
-    program.add_node(lp.CourierNode(nodes.EvaluatorNode, config, options, spec, learner, counter))
+    program.add_node(lp.CourierNode(nodes.EvaluatorNode, config, options, spec, learner, counter, own_process))
   return program
 
 
@@ -109,7 +127,7 @@ def launch(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec
   print(f"[decqn] launching {num_actors} actor(s) with launch={launch_type}; process logs in {paths['processes']}",
         flush=True)
   manager = lp.launch(program, launch_type=launch_type, **kwargs)
-  if launch_type not in ("local_mp", "local_mt", "test_mp"):
+  if launch_type not in ("local_mp", "local_mt", "test_mp", "test_mt"):
     return 0  # remote launchers return once the program is submitted
   failure: list = []
 
