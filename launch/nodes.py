@@ -12,7 +12,7 @@ import jax
 import launchpad as lp
 import reverb
 from absl import logging
-from acme import specs
+from acme import core, specs
 from acme.environment_loop import EnvironmentLoop
 from acme.utils import counting
 
@@ -99,7 +99,13 @@ class LearnerNode:
     counts = self._counter.save()
     steps = int(counts["counts"].get("actor_steps", 0))
     self._checkpointer.save(steps, {"learner": state, "counter": counts})
-    self._replay.checkpoint()
+    try:
+      self._replay.checkpoint()
+    except Exception as error:  # pylint: disable=broad-except
+      if not _stopped():
+        raise
+      # On Ctrl-C the replay process stops alongside us: the previous replay checkpoint stays the latest.
+      logging.warning("replay checkpoint skipped while stopping: %s", error)
     logging.info("checkpoint at actor step %d, learner step %d", steps, self._learner.num_steps)
 
   def run(self) -> None:
@@ -125,16 +131,44 @@ class LearnerNode:
       return
     self.save()
     if status == "finished":
-      self._wait_for_final_evaluation()
+      self._drain(until=lambda: self._counter.get_counts().get(EVALUATED_AT, -1) >= self._config.num_steps,
+                  timeout=600.0)
     write_status(self._options.workdir, status=status, learner_steps=self._learner.num_steps,
                  actor_steps=int(self._counter.get_counts().get("actor_steps", 0)))
     self._stop_program()
+    # Threaded launches: actor threads leave at their next step once they see the stop; keep them unblocked.
+    self._drain(until=lambda: False, timeout=3.0)
 
-  def _wait_for_final_evaluation(self, timeout: float = 600.0) -> None:
+  def _drain(self, until: Callable[[], bool], timeout: float) -> None:
+    """Consumes (and drops) batches until `until()` or `timeout`, so rate-limited inserts never block."""
     deadline = time.time() + timeout
-    while time.time() < deadline and not _stopped(1.0):
-      if self._counter.get_counts().get(EVALUATED_AT, -1) >= self._config.num_steps:
-        return
+    while time.time() < deadline and not until():
+      self._learner.discard_batch(timeout=0.2)
+
+
+class _ProgramStopping(Exception):
+  """Raised inside an episode when the program stops (threaded launches: the thread then returns)."""
+
+
+class _StopAwareActor(core.Actor):
+  """Forwards to the actor; leaves the episode at the first step after the program's stop."""
+
+  def __init__(self, actor: core.Actor):
+    self._actor = actor
+
+  def select_action(self, observation):
+    return self._actor.select_action(observation)
+
+  def observe_first(self, timestep) -> None:
+    self._actor.observe_first(timestep)
+
+  def observe(self, action, next_timestep) -> None:
+    if _stopped():
+      raise _ProgramStopping()
+    self._actor.observe(action, next_timestep)
+
+  def update(self, wait: bool = False) -> None:
+    self._actor.update(wait)
 
 
 class ActorNode:
@@ -149,7 +183,7 @@ class ActorNode:
     actor = builder.make_actor(builder.make_networks(spec), learner, seed=seed, adder=builder.make_adder(replay))
     self._logger = make_logger(options.workdir, "actor", "actor_steps", extra={"actor_id": actor_id})
     self._loop = EnvironmentLoop(
-        environment_factory(config, options)(seed), actor,
+        environment_factory(config, options)(seed), _StopAwareActor(actor),
         counter=counting.Counter(counter, "actor", time_delta=0.0), logger=self._logger,
         label=f"actor_{actor_id}", observers=environments.make_observers(config.env))
 
@@ -161,10 +195,8 @@ class ActorNode:
           lp.wait_for_stop()  # done acting: the learner stops the program after the final evaluation
           return
         self._logger.write(self._loop.run_episode())
-    except Exception:  # pylint: disable=broad-except
-      if _stopped():  # the replay server went away because the program is stopping: not a failure
-        return
-      raise
+    except _ProgramStopping:
+      return
 
 
 class EvaluatorNode:

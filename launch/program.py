@@ -33,22 +33,6 @@ def _replay_checkpointer(directory: str):
   return reverb.checkpointers.DefaultCheckpointer(path=directory)
 
 
-def _stopping_reverb_node(*args, **kwargs):
-  """lp.ReverbNode whose server is stopped when the program stops: in threaded launches this releases actor
-  threads blocked in a rate-limited insert (in process launches the process simply ends)."""
-  import launchpad as lp  # pylint: disable=g-import-not-at-top
-
-  class StoppingReverbNode(lp.ReverbNode):
-
-    def run(self):
-      try:
-        super().run()
-      finally:
-        self._server.stop()  # pylint: disable=protected-access
-
-  return StoppingReverbNode(*args, **kwargs)
-
-
 def build_program(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec, num_actors: int,
                   launch_type: str):
   """The lp.Program; every node is built from picklable constructors so any launch type can ship it."""
@@ -58,7 +42,7 @@ def build_program(config: DecQNConfig, options: RunOptions, spec: specs.Environm
   program = lp.Program(name="decqn")
   replay_dir = os.path.join(options.workdir, nodes.REPLAY_CHECKPOINTS)
   with program.group("replay"):
-    replay = program.add_node(_stopping_reverb_node(
+    replay = program.add_node(lp.ReverbNode(
         functools.partial(_replay_tables, config, spec),
         checkpoint_ctor=functools.partial(_replay_checkpointer, replay_dir)))
   with program.group("counter"):

@@ -89,8 +89,11 @@ def test_intermediate_epsilon_is_a_per_dimension_rate():
   actor = _actor(networks, networks.init(None), epsilon=0.3, seed=7)
   actions = np.stack([actor.select_action(np.zeros(4, np.float32)) for _ in range(3000)])
   # Each dimension leaves its greedy bin with probability epsilon * (bins - 1) / bins = 0.2.
-  off_greedy = (actions != np.array([1, 2])).mean(axis=0)
-  np.testing.assert_allclose(off_greedy, 0.2, atol=0.035)
+  off = actions != np.array([1, 2])
+  np.testing.assert_allclose(off.mean(axis=0), 0.2, atol=0.035)
+  # Independently per dimension: both leave greedy with probability 0.2^2 = 0.04 (one joint coin would give
+  # 0.3 * (2/3)^2 = 0.13).
+  np.testing.assert_allclose(off.all(axis=1).mean(), 0.04, atol=0.015)
 
 
 def test_actions_within_spec_for_joint_dqn_actor():

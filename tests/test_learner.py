@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import reverb
+from acme import specs, types
 
 from decqn_acme.agents.decqn import losses
 from decqn_acme.agents.decqn.builder import TABLE, DecQNBuilder
@@ -26,7 +27,7 @@ class Setup:
   def __init__(self, config: DecQNConfig, num_episodes: int = 6):
     self.config = config.validate(num_action_dims=2)
     self.env = fakes.FakeEnvironment(**ENV_KWARGS)
-    self.spec = fakes.specs.make_environment_spec(self.env)
+    self.spec = specs.make_environment_spec(self.env)
     self.builder = DecQNBuilder(self.config)
     self.server = reverb.Server([self.builder.make_replay_table(self.spec, rate_limited=False)], port=None)
     self.address = f"localhost:{self.server.port}"
@@ -201,7 +202,7 @@ def test_save_restore_round_trip(setup, tmp_path):
 
 def test_sample_to_batch_importance_weights():
   from decqn_acme.agents.decqn.learning import sample_to_batch
-  data = fakes.types.Transition(observation=np.zeros((4, 4), np.float32), action=np.zeros((4, 2), np.int32),
+  data = types.Transition(observation=np.zeros((4, 4), np.float32), action=np.zeros((4, 2), np.int32),
                                 reward=np.arange(4, dtype=np.float32), discount=np.ones(4, np.float32),
                                 next_observation=np.ones((4, 4), np.float32), extras=())
   info = reverb.SampleInfo(key=np.arange(4, dtype=np.uint64), probability=np.array([0.25, 0.5, 0.125, 0.125]),
@@ -215,3 +216,29 @@ def test_sample_to_batch_importance_weights():
   np.testing.assert_array_equal(batch.next_observation, data.next_observation)
   uniform = sample_to_batch(reverb.ReplaySample(info=info, data=data), 0.5, prioritized=False)
   np.testing.assert_array_equal(uniform.weights, np.ones(4, np.float32))
+
+
+@pytest.mark.parametrize("overrides", [{"algorithm": "dqn"}, {"head": "c51", "num_atoms": 11, "v_min": -10.0,
+                                                                "v_max": 10.0}])
+def test_sgd_step_encodes_env_actions_for_the_network_layout(overrides):
+  from decqn_acme.agents.decqn.learning import init_training_state, make_sgd_step
+  from decqn_acme.agents.decqn.networks import make_networks
+  config = dataclasses.replace(CONFIG, **overrides).validate(num_action_dims=2)
+  networks = make_networks(config, (4,), num_dims=2)
+  rng = np.random.default_rng(0)
+  batch = losses.Batch(observation=rng.normal(size=(8, 4)).astype(np.float32),
+                       action=rng.integers(0, 3, (8, 2)).astype(np.int32),  # env bins [B, dims]
+                       reward=rng.normal(size=8).astype(np.float32), discount=np.full(8, 0.98, np.float32),
+                       next_observation=rng.normal(size=(8, 4)).astype(np.float32), weights=np.ones(8, np.float32))
+  state = init_training_state(networks, config, jax.random.PRNGKey(0))
+  new_state, priorities, metrics = make_sgd_step(networks, config)(state, batch)
+  assert priorities.shape == (8,) and np.isfinite(float(metrics["loss"])) and int(new_state.steps) == 1
+  assert not _tree_equal(new_state.params, state.params)
+  encoded = batch._replace(action=networks.layout.encode(batch.action))
+  if config.algorithm == "dqn":
+    assert encoded.action.shape == (8, 1)
+    np.testing.assert_array_equal(encoded.action[:, 0], batch.action[:, 0] * 3 + batch.action[:, 1])
+  loss, (expected, _) = losses.decqn_loss(networks, config, state.params, state.target_params, encoded,
+                                          jax.random.PRNGKey(0))
+  np.testing.assert_allclose(float(metrics["loss"]), float(loss), rtol=1e-5)
+  np.testing.assert_allclose(priorities, expected, rtol=1e-5)

@@ -81,6 +81,7 @@ def _td(aggregation="mean", double_q=True, **kw):
 
 
 def test_scalar_td_errors_and_loss_hand_example():
+  assert BOOTSTRAP[0] == GAMMA ** 3
   td = _td()
   # y0 = 3 + 0.125 * mean(4, 6) = 3.625; y1 = 2.
   # critic 0: 3.625 - 3 = 0.625, 2 - 3 = -1;  critic 1: 3.625 - 1.5 = 2.125, 2 - 0 = 2.
@@ -355,6 +356,7 @@ def _read_all_transitions(n_step, discount, env):
     adder = builder.make_adder(client)
     fakes.run_episodes(env, adder, num_episodes=1)
     adder.reset()
+    del adder  # closes its trajectory writer (an open writer stream makes server.stop() wait ~5 s)
     size = fakes.table_size(client, TABLE)
     return fakes.stack_transitions(fakes.sample_items(client, TABLE, size))
   finally:

@@ -162,6 +162,18 @@ def test_random_shift_keeps_shape_and_shifts_at_most_pad_pixels():
   assert {dy for dy, _ in shifts} >= {-pad, pad}  # the extremes are reachable
 
 
+def test_random_shift_offsets_are_uniform():
+  pad = 2
+  images = _index_images(1800, 8, 8)
+  out = np.asarray(random_shift(jax.random.PRNGKey(1), jnp.asarray(images), pad=pad))
+  dy = out[:, 4, 4, 0].astype(int) - 4
+  dx = out[:, 4, 4, 1].astype(int) - 4
+  for shifts in (dy, dx):
+    freq = np.bincount(shifts + pad, minlength=2 * pad + 1) / len(shifts)
+    assert len(freq) == 2 * pad + 1
+    np.testing.assert_allclose(freq, 1 / (2 * pad + 1), atol=0.05)  # each of the 5 offsets ~ 0.2
+
+
 def test_random_shift_with_zero_pad_is_identity():
   images = np.random.default_rng(0).integers(0, 256, (5, 84, 84, 9), dtype=np.uint8)
   out = random_shift(jax.random.PRNGKey(0), jnp.asarray(images), pad=0)

@@ -208,6 +208,15 @@ class DecQNLearner(core.Learner):
     samples = int(info.rate_limiter_info.sample_stats.completed)
     return {"replay_size": int(info.current_size), "samples_per_insert_achieved": samples / inserts}
 
+  def discard_batch(self, timeout: Optional[float] = None) -> bool:
+    """Consumes one batch without learning: keeps a ratio-limited table open to inserts while the program winds
+    down (actors finishing an episode must not block on the rate limiter). False if none arrived in time."""
+    try:
+      self._batches.get(timeout)
+    except queue.Empty:
+      return False
+    return True
+
   def _write_priorities(self, item: Tuple[np.ndarray, np.ndarray]) -> None:
     keys, priorities = item
     self._client.mutate_priorities(self._table, updates=dict(zip(keys.tolist(), priorities.tolist())))
