@@ -28,7 +28,9 @@ from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.local_layout import LearningActor
 
 flags.DEFINE_string("env", "dmc:walker_walk", "Task to benchmark on.")
-flags.DEFINE_float("seconds", 15.0, "Seconds per measurement.")
+flags.DEFINE_float("seconds", 6.0, "Seconds per measurement and round.")
+flags.DEFINE_integer("rounds", 4, "Rounds; each round measures every quantity once, interleaved, so machine-load "
+                     "drift hits all of them alike. Reported: the median over rounds.")
 flags.DEFINE_string("out", "bench.json", "Where to write the JSON results.")
 flags.DEFINE_integer("batch_size", 256, "SGD batch size.")
 flags.DEFINE_integer("hidden_size", 500, "Hidden size.")
@@ -71,8 +73,8 @@ def _fill(env, builder: DecQNBuilder, client: reverb.Client, num_steps: int, rng
       adder.add_first(timestep)
 
 
-def benchmark(env_name: str, seconds: float, batch_size: int, hidden_size: int,
-              samples_per_insert: float) -> Dict[str, float]:
+def benchmark(env_name: str, seconds: float, batch_size: int, hidden_size: int, samples_per_insert: float,
+              rounds: int = 4) -> Dict[str, float]:
   config = DecQNConfig(env=env_name, batch_size=batch_size, hidden_size=hidden_size, min_replay_size=2000,
                        samples_per_insert=samples_per_insert).validate()
   builder = DecQNBuilder(config)
@@ -81,23 +83,18 @@ def benchmark(env_name: str, seconds: float, batch_size: int, hidden_size: int,
   spec = specs.make_environment_spec(env)
   networks = builder.make_networks(spec)
   rng = np.random.default_rng(0)
-  results: Dict[str, float] = {"env": env_name, "batch_size": batch_size, "hidden_size": hidden_size,
-                               "samples_per_insert": samples_per_insert, "jax_devices": str(jax.devices())}
 
-  # 1. The bare jit'd step on one in-memory batch (priorities fetched each step, as the learner does).
+  # The bare jit'd step on one in-memory batch (priorities and metrics fetched each step, as the learner does).
   sgd_step = learning.make_sgd_step(networks, config)
-  state = learning.init_training_state(networks, config, jax.random.PRNGKey(0))
+  holder = {"state": learning.init_training_state(networks, config, jax.random.PRNGKey(0))}
   batch = jax.device_put(_random_batch(spec, batch_size, rng))
-  holder = {"state": state}
 
-  def bare() -> int:
-    holder["state"], priorities, _ = sgd_step(holder["state"], batch)
-    jax.block_until_ready(priorities)
+  def bare_sgd() -> int:
+    holder["state"], priorities, metrics = sgd_step(holder["state"], batch)
+    jax.device_get((priorities, metrics))
     return 1
 
-  results["sgd_steps_per_s_bare"] = _rate(bare, seconds)
-
-  # 2. The learner through a real Reverb table.
+  # The learner through a real Reverb table (prioritized sampling, IS weights, priority writes).
   server = reverb.Server([builder.make_replay_table(spec, rate_limited=False)], port=None)
   address = f"localhost:{server.port}"
   client = reverb.Client(address)
@@ -108,48 +105,60 @@ def benchmark(env_name: str, seconds: float, batch_size: int, hidden_size: int,
     learner.step()
     return 1
 
-  results["sgd_steps_per_s_through_replay"] = _rate(through_replay, seconds, warmup=10)
-  learner.flush()
-  results["ratio_through_replay_vs_bare"] = results["sgd_steps_per_s_through_replay"] / results["sgd_steps_per_s_bare"]
-
-  # 3. The bare environment and the actor loop (no learning).
+  # The bare environment and the actor loop (policy + epsilon-greedy + n-step adder into Reverb, no learning).
   action_spec = env.action_spec()
-  env_state = {"timestep": env.reset()}
+  env.reset()
 
   def bare_env() -> int:
-    action = rng.integers(0, action_spec.maximum + 1, action_spec.shape).astype(np.int32)
-    timestep = env.step(action)
-    if timestep.last():
-      timestep = env.reset()
-    env_state["timestep"] = timestep
+    if env.step(rng.integers(0, action_spec.maximum + 1, action_spec.shape).astype(np.int32)).last():
+      env.reset()
     return 1
 
-  results["env_steps_per_s_bare"] = _rate(bare_env, seconds / 3, warmup=10)
   actor = builder.make_actor(networks, learner, seed=0, adder=builder.make_adder(client), update_period=1,
                              asynchronous=False)
-  loop = EnvironmentLoop(make_env(1), actor, counter=counting.Counter(), logger=loggers.NoOpLogger())
-  results["env_steps_per_s_actor"] = _rate(lambda: loop.run_episode()["episode_length"], seconds, warmup=1)
+  actor_loop = EnvironmentLoop(make_env(1), actor, counter=counting.Counter(), logger=loggers.NoOpLogger())
 
-  # 4. End to end single-process: acting + inserting + one paced SGD step per batch/spi env steps.
+  # End to end single-process: acting + inserting + one paced SGD step per batch/spi env steps.
   paced = LearningActor(builder.make_actor(networks, learner, seed=2, adder=builder.make_adder(client),
                                            update_period=1, asynchronous=False), learner, config)
   paced_loop = EnvironmentLoop(make_env(2), paced, counter=counting.Counter(), logger=loggers.NoOpLogger())
-  paced_loop.run_episode()  # warm up past the min replay size of this fresh pacing count
+  paced_loop.run_episode()  # past the warm-up of this fresh pacing count
   paced_loop.run_episode()
-  results["env_steps_per_s_single_process"] = _rate(lambda: paced_loop.run_episode()["episode_length"], seconds * 2,
-                                                    warmup=0)
+
+  measurements = {
+      "sgd_steps_per_s_bare": (bare_sgd, 1.0),
+      "sgd_steps_per_s_through_replay": (through_replay, 1.0),
+      "env_steps_per_s_bare": (bare_env, 0.3),
+      "env_steps_per_s_actor": (lambda: actor_loop.run_episode()["episode_length"], 1.0),
+      "env_steps_per_s_single_process": (lambda: paced_loop.run_episode()["episode_length"], 2.0),
+  }
+  samples: Dict[str, list] = {name: [] for name in measurements}
+  for _ in range(rounds):
+    for name, (fn, weight) in measurements.items():
+      samples[name].append(_rate(fn, seconds * weight, warmup=1))
+  learner.flush()
+  paced.wait()
+  server.stop()
+
+  results: Dict[str, float] = {"env": env_name, "batch_size": batch_size, "hidden_size": hidden_size,
+                               "samples_per_insert": samples_per_insert, "rounds": rounds,
+                               "jax_devices": str(jax.devices())}
+  for name, values in samples.items():
+    results[name] = float(np.median(values))
+    results[name + "_all_rounds"] = [round(v, 2) for v in values]
   env_steps_per_sgd = batch_size / samples_per_insert
   results["env_steps_per_sgd_step"] = env_steps_per_sgd
+  results["ratio_through_replay_vs_bare"] = results["sgd_steps_per_s_through_replay"] / results["sgd_steps_per_s_bare"]
   results["ratio_single_process_vs_sgd_bound"] = (
       results["env_steps_per_s_single_process"] / (env_steps_per_sgd * results["sgd_steps_per_s_bare"]))
-  learner.flush()
-  server.stop()
+  results["ratio_actor_vs_bare_env"] = results["env_steps_per_s_actor"] / results["env_steps_per_s_bare"]
   return results
 
 
 def main(argv) -> None:
   del argv
-  results = benchmark(FLAGS.env, FLAGS.seconds, FLAGS.batch_size, FLAGS.hidden_size, FLAGS.samples_per_insert)
+  results = benchmark(FLAGS.env, FLAGS.seconds, FLAGS.batch_size, FLAGS.hidden_size, FLAGS.samples_per_insert,
+                      FLAGS.rounds)
   text = json.dumps(results, indent=2)
   print(text)
   os.makedirs(os.path.dirname(os.path.abspath(FLAGS.out)), exist_ok=True)

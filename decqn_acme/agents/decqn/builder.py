@@ -54,8 +54,11 @@ class DecQNBuilder:
     return adders_reverb.NStepTransitionAdder(client=client, n_step=self.config.n_step, discount=self.config.discount)
 
   def make_dataset_iterator(self, server_address: str) -> Iterator[reverb.ReplaySample]:
+    # Two parallel sampling workers: Acme's default of 12 costs ~60% more CPU per batch on a 2-core machine,
+    # CPU the jit'd SGD step needs (measured with launch/bench.py).
     dataset = make_reverb_dataset(server_address=server_address, batch_size=self.config.batch_size,
-                                  prefetch_size=self.config.prefetch_size, table=TABLE)
+                                  prefetch_size=self.config.prefetch_size, table=TABLE,
+                                  num_parallel_calls=self.config.dataset_parallel_calls)
     return dataset.as_numpy_iterator()
 
   def make_learner(self, networks: DecQNNetworks, iterator: Iterator[reverb.ReplaySample],

@@ -63,6 +63,7 @@ class DecQNConfig:
   importance_sampling_exponent: float = 0.2
   priority_exponent: float = 0.6
   prefetch_size: int = 4
+  dataset_parallel_calls: int = 2  # Reverb sampling workers of the learner's dataset
 
   # Acting and evaluation.
   epsilon: float = 0.1  # per-dimension probability of a uniformly random bin
@@ -94,7 +95,7 @@ class DecQNConfig:
       raise ConfigError(f"--num_bins={self.num_bins}: need at least 2 bins per dimension (2 = bang-bang, 3 = bang-off-bang)")
     for name in ("num_steps", "hidden_size", "num_critics", "batch_size", "n_step", "target_update_period",
                  "max_replay_size", "min_replay_size", "eval_every", "eval_episodes", "variable_update_period",
-                 "prefetch_size", "bottleneck_size", "conv_channels"):
+                 "prefetch_size", "dataset_parallel_calls", "bottleneck_size", "conv_channels"):
       if getattr(self, name) <= 0:
         raise ConfigError(f"--{name}={getattr(self, name)}: must be a positive integer")
     for name in ("learning_rate", "samples_per_insert", "max_gradient_norm", "huber_delta", "adam_eps"):

@@ -1,7 +1,7 @@
 """The DecQN learner: a jit-compiled SGD step on batches from Reverb, priority updates, target updates.
 
-Python work is kept off the SGD's critical path: a background thread turns Reverb samples into device batches
-ahead of time, and another writes |TD| priorities back to Reverb, so the learner thread only runs the jit'd step.
+Sampling runs between SGD steps (on a helper thread, so a stop is noticed while the rate limiter holds it) and
+|TD| priorities are written back to Reverb right after each step.
 """
 import queue
 import threading
@@ -82,53 +82,28 @@ def sample_to_batch(sample: reverb.ReplaySample, importance_sampling_exponent: f
                       discount=data.discount, next_observation=data.next_observation, weights=weights)
 
 
-class _Background:
-  """One daemon thread running `work(item)` for items put on a bounded queue; re-raises its error on the caller."""
+class _BatchFetcher:
+  """Turns Reverb samples into device batches on a helper thread, one batch per request.
 
-  def __init__(self, work, maxsize: int, name: str):
-    self._work = work
-    self._queue: "queue.Queue" = queue.Queue(maxsize=maxsize)
-    self._error: Optional[BaseException] = None
-    self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
-    self._thread.start()
+  The fetch for step k+1 is requested when step k's SGD finishes, so sampling never competes with the jit'd step
+  for the CPU (measured: concurrent sampling slows XLA's multi-threaded step by more than it costs serially),
+  while the learner can still wait with a timeout and notice a stop when the rate limiter holds the sampler.
+  """
 
-  def _loop(self) -> None:
-    while True:
-      item = self._queue.get()
-      try:
-        if self._error is None:
-          self._work(item)
-      except BaseException as error:  # pylint: disable=broad-except  (re-raised on the learner thread)
-        self._error = error
-      finally:
-        self._queue.task_done()
-
-  def put(self, item) -> None:
-    self.check()
-    self._queue.put(item)
-
-  def join(self) -> None:
-    self._queue.join()
-    self.check()
-
-  def check(self) -> None:
-    if self._error is not None:
-      raise self._error
-
-
-class _PrefetchedBatches:
-  """Samples Reverb and builds device batches in a background thread, `size` batches ahead of the learner."""
-
-  def __init__(self, iterator: Iterator[reverb.ReplaySample], config: DecQNConfig, size: int = 2):
+  def __init__(self, iterator: Iterator[reverb.ReplaySample], config: DecQNConfig):
     self._iterator = iterator
     self._config = config
-    self._ready: "queue.Queue" = queue.Queue(maxsize=size)
-    self._thread = threading.Thread(target=self._loop, name="batch-prefetch", daemon=True)
+    self._requests: "queue.Queue" = queue.Queue()
+    self._ready: "queue.Queue" = queue.Queue()
+    self._outstanding = 0
+    self._thread = threading.Thread(target=self._loop, name="batch-fetcher", daemon=True)
     self._thread.start()
 
   def _loop(self) -> None:
     try:
-      for sample in self._iterator:
+      while True:
+        self._requests.get()
+        sample = next(self._iterator)
         batch = sample_to_batch(sample, self._config.importance_sampling_exponent, self._config.prioritized)
         self._ready.put((np.asarray(sample.info.key), jax.device_put(batch)))
     except BaseException as error:  # pylint: disable=broad-except  (handed to the learner thread)
@@ -136,7 +111,11 @@ class _PrefetchedBatches:
 
   def get(self, timeout: Optional[float] = None) -> Tuple[np.ndarray, losses.Batch]:
     """Raises queue.Empty after `timeout` seconds without a batch (e.g. the rate limiter holds the sampler)."""
+    if self._outstanding == 0:
+      self._requests.put(None)
+      self._outstanding = 1
     item = self._ready.get(timeout=timeout)
+    self._outstanding = 0
     if isinstance(item, BaseException):
       raise item
     return item
@@ -150,7 +129,7 @@ class DecQNLearner(core.Learner):
                counter: Optional[counting.Counter] = None, logger: Optional[loggers.Logger] = None,
                log_every_seconds: float = 10.0):
     self._config = config
-    self._batches = _PrefetchedBatches(iterator, config)
+    self._batches = _BatchFetcher(iterator, config)
     self._client = replay_client
     self._table = table_name
     self._counter = counter or counting.Counter()
@@ -158,7 +137,6 @@ class DecQNLearner(core.Learner):
     self._log_every = log_every_seconds
     self._sgd_step = make_sgd_step(networks, config)
     self._state = init_training_state(networks, config, random_key)
-    self._priority_writer = _Background(self._write_priorities, maxsize=8, name="priority-writer")
     self._last_metrics: Dict[str, float] = {}
     self._last_log_time = time.time()
     self._steps_at_last_log = 0
@@ -187,7 +165,7 @@ class DecQNLearner(core.Learner):
     self._state = state
     self._host_steps += 1
     if self._config.prioritized and self._client is not None:
-      self._priority_writer.put((keys, priorities))
+      self._write_priorities(keys, priorities)
     counts = self._counter.increment(steps=1)
     self._last_metrics = {k: float(v) for k, v in metrics.items()}
     now = time.time()
@@ -217,13 +195,13 @@ class DecQNLearner(core.Learner):
       return False
     return True
 
-  def _write_priorities(self, item: Tuple[np.ndarray, np.ndarray]) -> None:
-    keys, priorities = item
+  def _write_priorities(self, keys: np.ndarray, priorities: np.ndarray) -> None:
+    # Synchronous on purpose: ~0.4 ms per batch, and measured faster end to end than a writer thread, whose
+    # wake-ups compete with XLA's multi-threaded step for the two cores.
     self._client.mutate_priorities(self._table, updates=dict(zip(keys.tolist(), priorities.tolist())))
 
   def flush(self) -> None:
-    """Waits until every priority update has reached Reverb (call before saving or measuring priorities)."""
-    self._priority_writer.join()
+    """Kept for callers that save or measure priorities: priority writes are synchronous, nothing is pending."""
 
   @property
   def last_metrics(self) -> Dict[str, float]:
