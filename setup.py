@@ -13,6 +13,8 @@ setup(
         "console_scripts": [
             "decqn-train=launch.train:run",
             "decqn-bench=launch.bench:run",
+            "decqn-sweep=experiments.sweep:run",
+            "decqn-plot=experiments.plot:run",
         ],
     },
 )

@@ -74,11 +74,13 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
   # A resumed run evaluated at its last step already: continue the curve at the next multiple of eval_every.
   next_eval = (start_steps // config.eval_every + 1) * config.eval_every if start_steps else 0
   last_checkpoint = time.time()
+  last_eval = start_steps if start_steps else -1
   exit_code = 0
   try:
     while True:
       steps = counter.get_counts().get("actor_steps", 0)
-      if steps >= next_eval:
+      if steps >= next_eval or steps >= config.num_steps and last_eval < steps:  # always evaluate the end
+        last_eval = steps
         learning_actor.wait()
         progress.latest_eval = evaluator.evaluate(steps)["episode_return"]
         next_eval = (steps // config.eval_every + 1) * config.eval_every

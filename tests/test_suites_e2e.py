@@ -1,0 +1,50 @@
+"""Every suite and variant trains end to end through the real `decqn-train` command (short single-process runs),
+and a distributed launch works beyond dm_control: tiny budgets, the point is that all parts connect."""
+import csv
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TINY = ["--hidden_size=32", "--batch_size=16", "--min_replay_size=50", "--eval_episodes=1", "--eval_every=100000",
+        "--max_replay_size=5000", "--learner_log_every_seconds=0.5"]
+
+CASES = {
+    "metaworld": ["--env=metaworld:door-open-v3", "--num_steps=600"],
+    "gym_halfcheetah": ["--env=gym:HalfCheetah-v5", "--num_steps=1000"],
+    "matrix_penalty_1kstep_state": ["--env=matrix:penalty", "--variant=1kstep", "--reward_space=state",
+                                    "--num_steps=1000", "--k=-50"],
+    "matrix_climbing_optimistic": ["--env=matrix:climbing", "--optimistic", "--num_steps=300"],
+    "c51_head": ["--env=dmc:cartpole_swingup", "--head=c51", "--num_atoms=11", "--v_min=-10", "--v_max=10",
+                 "--num_steps=1000"],
+    "joint_dqn": ["--env=dmc:cheetah_run", "--algorithm=dqn", "--num_steps=1000"],
+    "bdq_no_per_no_double_n1": ["--env=dmc:reacher_easy", "--aggregation=none", "--noprioritized", "--nodouble_q",
+                                "--n_step=1", "--num_bins=21", "--num_steps=1000"],
+    "hgqn_sum_noise": ["--env=dmc:cartpole_swingup", "--aggregation=sum", "--obs_noise=0.1", "--reward_noise=0.1",
+                       "--num_steps=1000"],
+    "pixels": ["--env=dmc:cartpole_swingup", "--obs=pixels", "--num_steps=300",
+               "--conv_channels=8", "--bottleneck_size=16"],
+    "local_mt_matrix": ["--env=matrix:two_step", "--launch=local_mt", "--num_actors=1", "--num_steps=400"],
+}
+
+
+def _train(workdir, args):
+  return subprocess.run([sys.executable, "-m", "launch.train", f"--workdir={workdir}", *TINY, *args], cwd=ROOT,
+                        capture_output=True, text=True, timeout=600, env=dict(os.environ, JAX_PLATFORMS="cpu"))
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_trains_end_to_end(name, tmp_path):
+  workdir = tmp_path / "run"
+  result = _train(workdir, CASES[name])
+  assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-4000:]
+  with open(workdir / "logs" / "evaluator" / "logs.csv") as f:
+    rows = list(csv.DictReader(f))
+  assert rows and int(rows[-1]["actor_steps"]) >= 300
+  with open(workdir / "logs" / "learner" / "logs.csv") as f:
+    learner_rows = list(csv.DictReader(f))
+  assert learner_rows, "the learner never logged"
+  if name == "metaworld":
+    assert "success" in rows[0], "MetaWorld evaluations must log success"
