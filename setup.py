@@ -13,6 +13,7 @@ setup(
         "console_scripts": [
             "decqn-train=launch.train:run",
             "decqn-bench=launch.bench:run",
+            "decqn-bench-distributed=launch.bench_distributed:run",
             "decqn-sweep=experiments.sweep:run",
             "decqn-plot=experiments.plot:run",
         ],

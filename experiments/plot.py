@@ -97,11 +97,12 @@ def collect(figure: spec.Figure, sweep_dir: str, metric: str = "episode_return",
     if variants and variant not in variants:
       continue
     vdir = os.path.join(sweep_dir, variant)
-    for tdir in sorted(os.listdir(vdir)):
+    for tdir in sorted(d for d in os.listdir(vdir) if os.path.isdir(os.path.join(vdir, d))):
       task = by_dir.get(tdir, tdir)
       if tasks and not any(w in (task, task.split(":", 1)[-1], tdir) for w in tasks):
         continue
-      seed_dirs = sorted((d for d in os.listdir(os.path.join(vdir, tdir)) if d.startswith("seed")),
+      seed_dirs = sorted((d for d in os.listdir(os.path.join(vdir, tdir))
+                          if d.startswith("seed") and os.path.isdir(os.path.join(vdir, tdir, d))),
                          key=lambda d: int(d[4:]) if d[4:].isdigit() else 10**9)
       for sdir in seed_dirs:
         workdir = os.path.join(vdir, tdir, sdir)
@@ -138,7 +139,7 @@ def aggregate(seeds: Sequence[SeedCurve], align: str = "common") -> Tuple[np.nda
 
 
 def _fmt(value: float) -> str:
-  return f"{value:.3g}" if abs(value) < 1000 else f"{value:.0f}"
+  return f"{value:.1f}" if abs(value) >= 1 or value == 0 else f"{value:.3g}"
 
 
 def final_table(figure: spec.Figure, curves, errors, metric: str) -> str:

@@ -244,8 +244,9 @@ def shrink(steps: int, steps_scale: Optional[float] = None, max_steps: Optional[
            evals: int = 10) -> int:
   """A quick-look budget: steps * steps_scale and/or at most max_steps, rounded up to a multiple of `evals`.
 
-  The rounding keeps `num_steps % eval_every == 0` when the sweep sets eval_every = steps // evals, which is what
-  makes the single-process loop log a final evaluation at exactly the budget.
+  The rounding keeps `num_steps % eval_every == 0` when the sweep sets eval_every = steps // evals, so the
+  evaluations are evenly spaced and the last regular one falls on the budget (decqn-train also evaluates the
+  final step on its own).
   """
   out = steps
   if steps_scale is not None:

@@ -173,11 +173,11 @@ class DecQNLearner(core.Learner):
       rate = (self._host_steps - self._steps_at_last_log) / (now - self._last_log_time)
       self._logger.write({"actor_steps": 0, **counts, **self._last_metrics,
                           "learner_steps": counts.get("learner_steps", self._host_steps),
-                          "steps_per_second": rate, "sgd_steps_per_s": rate, **self._replay_stats(counts)})
+                          "steps_per_second": rate, "sgd_steps_per_s": rate, **self._replay_stats()})
       self._last_log_time, self._steps_at_last_log = now, self._host_steps
     return True
 
-  def _replay_stats(self, counts: Dict[str, Any]) -> Dict[str, float]:
+  def _replay_stats(self) -> Dict[str, float]:
     """Replay size and the samples-per-insert actually achieved (logged with each learner row)."""
     if self._client is None:
       return {}
