@@ -54,6 +54,8 @@ def _exit_on_stop(own_process: bool) -> None:
   never left behind. (Threaded launches share one process: there the stopped Reverb server unblocks them.)"""
   if own_process:
     lp.register_stop_handler(lambda: os._exit(0))  # pylint: disable=protected-access
+    if _stopped():  # the stop came while this process was still starting up
+      os._exit(0)  # pylint: disable=protected-access
 
 
 def _stopped(timeout: float = 0.0) -> bool:
@@ -177,6 +179,7 @@ class ActorNode:
   def __init__(self, config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec, actor_id: int,
                replay: reverb.Client, learner: Any, counter: counting.Counter, own_process: bool = True):
     self._own_process = own_process
+    _exit_on_stop(own_process)  # first: a stop during start-up must not leave this process behind
     builder = DecQNBuilder(config)
     seed = config.seed * 1000 + actor_id
     self._config, self._counter = config, counter
@@ -188,7 +191,6 @@ class ActorNode:
         label=f"actor_{actor_id}", observers=environments.make_observers(config.env))
 
   def run(self) -> None:
-    _exit_on_stop(self._own_process)
     try:
       while not _stopped():
         if self._counter.get_counts().get("actor_steps", 0) >= self._config.num_steps:
@@ -205,6 +207,7 @@ class EvaluatorNode:
   def __init__(self, config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec, learner: Any,
                counter: counting.Counter, own_process: bool = True):
     self._own_process = own_process
+    _exit_on_stop(own_process)  # first: a stop during start-up must not leave this process behind
     builder = DecQNBuilder(config)
     seed = config.seed * 1000 + 999_983
     self._config, self._counter = config, counter
@@ -214,7 +217,6 @@ class EvaluatorNode:
                                 observers=environments.make_observers(config.env))
 
   def run(self) -> None:
-    _exit_on_stop(self._own_process)
     counts = self._counter.get_counts()
     evaluated_at: Optional[int] = counts.get(EVALUATED_AT) if counts.get(EVALUATIONS, 0) else None
     every = self._config.eval_every
