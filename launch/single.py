@@ -63,8 +63,9 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
   learning_actor = LearningActor(actor, learner, config, start_env_steps=start_steps,
                                  start_learner_steps=learner.num_steps,
                                  on_step=lambda env_steps, sgd_steps: progress.maybe_print(env_steps, sgd_steps))
+  actor_logger = make_logger(options.workdir, "actor", "actor_steps")
   loop = EnvironmentLoop(env, learning_actor, counter=counting.Counter(counter, "actor", time_delta=0.0),
-                         logger=make_logger(options.workdir, "actor", "actor_steps"), label="actor",
+                         logger=actor_logger, label="actor",
                          observers=environments.make_observers(config.env))
   eval_actor = builder.make_actor(networks, learner, config.seed + 1, evaluation=True, update_period=1,
                                   asynchronous=False)
@@ -87,7 +88,9 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
         progress.maybe_print(steps, learner.num_steps, force=True)
       if steps >= config.num_steps:
         break
-      loop.run(num_episodes=1)
+      # run_episode, not run(): EnvironmentLoop.run turns Ctrl-C into a silent mid-episode return (Acme's
+      # runtime_terminator), which would leave the adder mid-step; here Ctrl-C stays a KeyboardInterrupt.
+      actor_logger.write(loop.run_episode())
       if time.time() - last_checkpoint >= options.checkpoint_every_seconds:
         save()
         last_checkpoint = time.time()
