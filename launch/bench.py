@@ -26,6 +26,7 @@ from decqn_acme.agents.decqn import learning, losses
 from decqn_acme.agents.decqn.builder import DecQNBuilder
 from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.local_layout import LearningActor
+from launch.bench_utils import fill_replay as _fill, random_batch as _random_batch, rate as _rate
 
 flags.DEFINE_string("env", "dmc:walker_walk", "Task to benchmark on.")
 flags.DEFINE_float("seconds", 6.0, "Seconds per measurement and round.")
@@ -36,41 +37,6 @@ flags.DEFINE_integer("batch_size", 256, "SGD batch size.")
 flags.DEFINE_integer("hidden_size", 500, "Hidden size.")
 flags.DEFINE_float("samples_per_insert", 32.0, "Samples per insert for the single-process measurement.")
 FLAGS = flags.FLAGS
-
-
-def _rate(fn: Callable[[], int], seconds: float, warmup: int = 3) -> float:
-  """Calls fn (returns the units of work it did) for `seconds` after `warmup` calls; returns units per second."""
-  for _ in range(warmup):
-    fn()
-  done, start = 0, time.perf_counter()
-  while time.perf_counter() - start < seconds:
-    done += fn()
-  return done / (time.perf_counter() - start)
-
-
-def _random_batch(spec: specs.EnvironmentSpec, batch_size: int, rng: np.random.Generator) -> losses.Batch:
-  obs_shape = (batch_size,) + spec.observations.shape
-  return losses.Batch(
-      observation=rng.normal(size=obs_shape).astype(np.float32),
-      action=rng.integers(0, spec.actions.maximum + 1, (batch_size,) + spec.actions.shape).astype(np.int32),
-      reward=rng.normal(size=batch_size).astype(np.float32),
-      discount=np.full(batch_size, 0.99 ** 2, np.float32),
-      next_observation=rng.normal(size=obs_shape).astype(np.float32),
-      weights=np.ones(batch_size, np.float32))
-
-
-def _fill(env, builder: DecQNBuilder, client: reverb.Client, num_steps: int, rng: np.random.Generator) -> None:
-  adder = builder.make_adder(client)
-  spec = env.action_spec()
-  timestep = env.reset()
-  adder.add_first(timestep)
-  for _ in range(num_steps):
-    action = rng.integers(0, spec.maximum + 1, spec.shape).astype(np.int32)
-    timestep = env.step(action)
-    adder.add(action, timestep)
-    if timestep.last():
-      timestep = env.reset()
-      adder.add_first(timestep)
 
 
 def benchmark(env_name: str, seconds: float, batch_size: int, hidden_size: int, samples_per_insert: float,

@@ -115,7 +115,7 @@ def remote_replay_learner(env_name: str, seconds: float) -> Dict[str, float]:
   from decqn_acme.agents.decqn import learning  # pylint: disable=g-import-not-at-top
   from decqn_acme.agents.decqn.builder import DecQNBuilder  # pylint: disable=g-import-not-at-top
   from decqn_acme.agents.decqn.config import DecQNConfig  # pylint: disable=g-import-not-at-top
-  from launch.bench import _fill, _random_batch, _rate  # pylint: disable=g-import-not-at-top
+  from launch.bench_utils import fill_replay, random_batch, rate  # pylint: disable=g-import-not-at-top
   ctx = mp.get_context("spawn")
   address_queue, stop = ctx.Queue(), ctx.Event()
   server = ctx.Process(target=_replay_server, args=(env_name, address_queue, stop), daemon=True)
@@ -127,11 +127,11 @@ def remote_replay_learner(env_name: str, seconds: float) -> Dict[str, float]:
   spec = specs.make_environment_spec(env)
   networks = builder.make_networks(spec)
   client = reverb.Client(address)
-  _fill(env, builder, client, 20_000, np.random.default_rng(0))
+  fill_replay(env, builder, client, 20_000, np.random.default_rng(0))
   learner = builder.make_learner(networks, builder.make_dataset_iterator(address), client, jax.random.PRNGKey(0))
   sgd_step = learning.make_sgd_step(networks, config)
   holder = {"state": learning.init_training_state(networks, config, jax.random.PRNGKey(1))}
-  batch = jax.device_put(_random_batch(spec, config.batch_size, np.random.default_rng(0)))
+  batch = jax.device_put(random_batch(spec, config.batch_size, np.random.default_rng(0)))
 
   def bare() -> int:
     holder["state"], priorities, metrics = sgd_step(holder["state"], batch)
@@ -144,8 +144,8 @@ def remote_replay_learner(env_name: str, seconds: float) -> Dict[str, float]:
 
   bare_rates, remote_rates = [], []
   for _ in range(3):
-    bare_rates.append(_rate(bare, seconds / 2))
-    remote_rates.append(_rate(remote, seconds / 2))
+    bare_rates.append(rate(bare, seconds / 2))
+    remote_rates.append(rate(remote, seconds / 2))
   stop.set()
   server.join(timeout=30)
   return {"sgd_steps_per_s_bare": float(np.median(bare_rates)),
