@@ -16,6 +16,10 @@ class Checkpointer:
     self._keep = keep
     os.makedirs(directory, exist_ok=True)
 
+  @property
+  def directory(self) -> str:
+    return self._directory
+
   def save(self, step: int, state: Any) -> str:
     state = jax.device_get(state)  # device arrays -> numpy; Python numbers stay Python numbers
     path = os.path.join(self._directory, f"ckpt-{step:012d}.pkl")

@@ -31,6 +31,7 @@ LEARNER_CHECKPOINTS = os.path.join("checkpoints", "learner")
 REPLAY_CHECKPOINTS = os.path.join("checkpoints", "replay")
 EVALUATED_AT = "evaluator_actor_steps"  # counter key: the actor step of the newest evaluation
 EVALUATIONS = "evaluator_evaluations"
+COUNTER_CALL_TIMEOUT = 5.0  # seconds
 
 
 def write_status(workdir: str, **status: Any) -> None:
@@ -79,7 +80,11 @@ class LearnerNode:
   def __init__(self, config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec,
                replay: reverb.Client, counter: counting.Counter, stop_program: Callable[[], None]):
     self._config, self._options = config, options
+    # Our own client to the counter with a call deadline: on Ctrl-C the counter process may be gone before the
+    # learner's last calls, and a call without a deadline would wait for it forever (and lose the checkpoint).
+    counter = type(counter)(counter.address, call_timeout=COUNTER_CALL_TIMEOUT)
     self._replay, self._counter, self._stop_program = replay, counter, stop_program
+    self._last_counts: dict = {}
     builder = DecQNBuilder(config)
     networks = builder.make_networks(spec)
     self._learner = builder.make_learner(
@@ -98,7 +103,12 @@ class LearnerNode:
   def save(self) -> None:
     """Learner state + counter state in one file, then Reverb's own checkpoint of the table."""
     state = self._learner.save()
-    counts = self._counter.save()
+    try:
+      counts = self._counter.save()
+    except Exception:  # pylint: disable=broad-except
+      if not _stopped():
+        raise
+      counts = {"counts": dict(self._last_counts), "cache": {}}  # the counter stopped first: newest counts seen
     steps = int(counts["counts"].get("actor_steps", 0))
     self._checkpointer.save(steps, {"learner": state, "counter": counts})
     try:
@@ -119,7 +129,8 @@ class LearnerNode:
         now = time.time()
         if now - last_check >= 1.0:
           last_check = now
-          if self._counter.get_counts().get("actor_steps", 0) >= self._config.num_steps:
+          self._last_counts = self._counter.get_counts()
+          if self._last_counts.get("actor_steps", 0) >= self._config.num_steps:
             status = "finished"
             break
         if now - last_checkpoint >= self._options.checkpoint_every_seconds:
@@ -131,6 +142,10 @@ class LearnerNode:
       write_status(self._options.workdir, status="non_finite_loss", message=str(error))
       self._stop_program()
       return
+    except Exception:  # pylint: disable=broad-except
+      if not _stopped():
+        raise
+      # A counter or replay call failed because the program is stopping: save what we have below.
     self.save()
     if status == "finished":
       self._drain(until=lambda: self._counter.get_counts().get(EVALUATED_AT, -1) >= self._config.num_steps,

@@ -48,7 +48,7 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
   if restored is not None:
     learner.restore(restored[1]["learner"])
     counter.restore(restored[1]["counter"])
-    print(f"[decqn] resumed from {checkpointer._directory} at actor step {counter.get_counts().get('actor_steps', 0)}",
+    print(f"[decqn] resumed from {checkpointer.directory} at actor step {counter.get_counts().get('actor_steps', 0)}",
           flush=True)
 
   def save() -> None:

@@ -20,6 +20,14 @@ def _start(workdir, num_steps):
 def test_ctrl_c_checkpoints_and_resumes(tmp_path):
   workdir = tmp_path / "run"
   process = _start(workdir, 1_000_000)
+  try:
+    _interrupt_and_resume(workdir, process)
+  finally:
+    if process.poll() is None:
+      process.kill()
+
+
+def _interrupt_and_resume(workdir, process):
   actor_log = workdir / "logs" / "actor" / "logs.csv"
   deadline = time.time() + 300
   while time.time() < deadline and not (actor_log.exists() and len(actor_log.read_text().splitlines()) >= 3):
