@@ -63,6 +63,33 @@ def _stopped(timeout: float = 0.0) -> bool:
   return lp.wait_for_stop(timeout) if timeout > 0 else lp.stop_event().is_set()
 
 
+class _DeadlineClient:
+  """A courier client whose calls carry a deadline and are retried while the peer is busy or starting.
+
+  Courier calls wait for a peer forever by default; a process blocked in such a call never runs its Python signal
+  handlers, so a peer that stopped first (Ctrl-C reaches every process at once) would leave it behind. With a
+  deadline the call returns control regularly, and a pending stop is acted on.
+  """
+
+  def __init__(self, client: Any, timeout: float = COUNTER_CALL_TIMEOUT):
+    self._client = type(client)(client.address, call_timeout=timeout)
+
+  def __getattr__(self, method: str):
+    function = getattr(self._client, method)
+
+    def call(*args, **kwargs):
+      while True:
+        try:
+          return function(*args, **kwargs)
+        except Exception as error:  # pylint: disable=broad-except
+          text = str(error).upper()
+          if _stopped() or not ("DEADLINE" in text or "UNAVAILABLE" in text):
+            raise
+          logging.info("courier call %s timed out; retrying", method)
+
+    return call
+
+
 class CounterNode(counting.Counter):
   """The program's Acme Counter, restored from the newest learner checkpoint so counts continue on resume."""
 
@@ -82,7 +109,7 @@ class LearnerNode:
     self._config, self._options = config, options
     # Our own client to the counter with a call deadline: on Ctrl-C the counter process may be gone before the
     # learner's last calls, and a call without a deadline would wait for it forever (and lose the checkpoint).
-    counter = type(counter)(counter.address, call_timeout=COUNTER_CALL_TIMEOUT)
+    counter = _DeadlineClient(counter)
     self._replay, self._counter, self._stop_program = replay, counter, stop_program
     self._last_counts: dict = {}
     builder = DecQNBuilder(config)
@@ -195,6 +222,7 @@ class ActorNode:
                replay: reverb.Client, learner: Any, counter: counting.Counter, own_process: bool = True):
     self._own_process = own_process
     _exit_on_stop(own_process)  # first: a stop during start-up must not leave this process behind
+    learner, counter = _DeadlineClient(learner), _DeadlineClient(counter)
     builder = DecQNBuilder(config)
     seed = config.seed * 1000 + actor_id
     self._config, self._counter = config, counter
@@ -223,6 +251,7 @@ class EvaluatorNode:
                counter: counting.Counter, own_process: bool = True):
     self._own_process = own_process
     _exit_on_stop(own_process)  # first: a stop during start-up must not leave this process behind
+    learner, counter = _DeadlineClient(learner), _DeadlineClient(counter)
     builder = DecQNBuilder(config)
     seed = config.seed * 1000 + 999_983
     self._config, self._counter = config, counter
