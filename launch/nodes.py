@@ -5,6 +5,7 @@ process needs: a run loop that watches Launchpad's stop event, checkpoints, and 
 """
 import json
 import os
+import signal
 import time
 from typing import Any, Callable, List, Optional
 
@@ -55,6 +56,10 @@ def _exit_on_stop(own_process: bool) -> None:
   never left behind. (Threaded launches share one process: there the stopped Reverb server unblocks them.)"""
   if own_process:
     lp.register_stop_handler(lambda: os._exit(0))  # pylint: disable=protected-access
+    # SIGTERM (Launchpad's stop) and SIGINT (Ctrl-C) end this process at the OS level, even while its main
+    # thread sits in a C++ call (a Reverb insert, an RPC) where Python-level signal handlers never run.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
     if _stopped():  # the stop came while this process was still starting up
       os._exit(0)  # pylint: disable=protected-access
 
@@ -178,10 +183,19 @@ class LearnerNode:
       self._drain(until=lambda: self._counter.get_counts().get(EVALUATED_AT, -1) >= self._config.num_steps,
                   timeout=600.0)
     write_status(self._options.workdir, status=status, learner_steps=self._learner.num_steps,
-                 actor_steps=int(self._counter.get_counts().get("actor_steps", 0)))
+                 actor_steps=int(self._counts().get("actor_steps", 0)))
     self._stop_program()
     # Threaded launches: actor threads leave at their next step once they see the stop; keep them unblocked.
     self._drain(until=lambda: False, timeout=3.0)
+
+  def _counts(self) -> dict:
+    """The counter's counts, or the newest ones seen when the counter has already stopped."""
+    try:
+      self._last_counts = self._counter.get_counts()
+    except Exception:  # pylint: disable=broad-except
+      if not _stopped():
+        raise
+    return self._last_counts
 
   def _drain(self, until: Callable[[], bool], timeout: float) -> None:
     """Consumes (and drops) batches until `until()` or `timeout`, so rate-limited inserts never block."""

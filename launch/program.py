@@ -124,19 +124,22 @@ def launch(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec
   waiter = threading.Thread(target=wait, daemon=True)
   waiter.start()
   _report_progress(waiter, config, options)
-  status = nodes.read_status(options.workdir)
-  if failure and status.get("status") != "finished":
-    print(f"[decqn] error: a worker failed: {failure[0]}; see {paths['processes']}", file=sys.stderr, flush=True)
-    return 1
-  if status.get("status") == "finished":
-    print(f"[decqn] done: {status.get('actor_steps')} actor steps, {status.get('learner_steps')} learner steps; "
+  status = nodes.read_status(options.workdir).get("status")
+  if status == "finished":
+    counts = nodes.read_status(options.workdir)
+    print(f"[decqn] done: {counts.get('actor_steps')} actor steps, {counts.get('learner_steps')} learner steps; "
           f"logs in {paths['logs']}", flush=True)
     return 0
-  if status.get("status") == "non_finite_loss":
-    print(f"[decqn] error: {status.get('message')}", file=sys.stderr, flush=True)
+  if status == "non_finite_loss":
+    print(f"[decqn] error: {nodes.read_status(options.workdir).get('message')}", file=sys.stderr, flush=True)
     return 1
-  print("[decqn] stopped before num_steps; rerun the same command to resume from the last checkpoint", flush=True)
-  return 130
+  if status == "stopped":  # Ctrl-C / SIGTERM: actors end by signal, which Launchpad may report as failures
+    print("[decqn] stopped before num_steps; rerun the same command to resume from the last checkpoint", flush=True)
+    return 130
+  reason = f": {failure[0]}" if failure else ""
+  print(f"[decqn] error: the program ended without finishing{reason}; see {paths['processes']}", file=sys.stderr,
+        flush=True)
+  return 1
 
 
 def _last_row(path: str) -> Optional[dict]:
