@@ -132,8 +132,8 @@ class LearnerNode:
   def get_variables(self, names: List[str]) -> List[Any]:
     return jax.device_get(self._learner.get_variables(names))
 
-  def save(self) -> None:
-    """Learner state + counter state in one file, then Reverb's own checkpoint of the table."""
+  def save(self, replay: bool = True) -> None:
+    """Learner state + counter state in one file, then (unless `replay=False`) Reverb's checkpoint of the table."""
     state = self._learner.save()
     try:
       counts = self._counter.save()
@@ -143,6 +143,8 @@ class LearnerNode:
       counts = {"counts": dict(self._last_counts), "cache": {}}  # the counter stopped first: newest counts seen
     steps = int(counts["counts"].get("actor_steps", 0))
     self._checkpointer.save(steps, {"learner": state, "counter": counts})
+    if not replay:
+      return
     try:
       self._replay.checkpoint()
     except Exception as error:  # pylint: disable=broad-except
@@ -178,15 +180,18 @@ class LearnerNode:
       if not _stopped():
         raise
       # A counter or replay call failed because the program is stopping: save what we have below.
-    self.save()
+    # On Ctrl-C / SIGTERM the replay process is stopping too: save the learner at once, keep the last replay
+    # checkpoint (Launchpad kills what has not stopped within its termination notice).
+    self.save(replay=status == "finished")
     if status == "finished":
       self._drain(until=lambda: self._counter.get_counts().get(EVALUATED_AT, -1) >= self._config.num_steps,
                   timeout=600.0)
     write_status(self._options.workdir, status=status, learner_steps=self._learner.num_steps,
                  actor_steps=int(self._counts().get("actor_steps", 0)))
     self._stop_program()
-    # Threaded launches: actor threads leave at their next step once they see the stop; keep them unblocked.
-    self._drain(until=lambda: False, timeout=3.0)
+    if status == "finished":
+      # Threaded launches: actor threads leave at their next step once they see the stop; keep them unblocked.
+      self._drain(until=lambda: False, timeout=3.0)
 
   def _counts(self) -> dict:
     """The counter's counts, or the newest ones seen when the counter has already stopped."""
