@@ -124,14 +124,14 @@ def launch(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec
   waiter = threading.Thread(target=wait, daemon=True)
   waiter.start()
   _report_progress(waiter, config, options)
-  status = nodes.read_status(options.workdir).get("status")
+  report = nodes.read_status(options.workdir)
+  status = report.get("status")
   if status == "finished":
-    counts = nodes.read_status(options.workdir)
-    print(f"[decqn] done: {counts.get('actor_steps')} actor steps, {counts.get('learner_steps')} learner steps; "
+    print(f"[decqn] done: {report.get('actor_steps')} actor steps, {report.get('learner_steps')} learner steps; "
           f"logs in {paths['logs']}", flush=True)
     return 0
   if status == "non_finite_loss":
-    print(f"[decqn] error: {nodes.read_status(options.workdir).get('message')}", file=sys.stderr, flush=True)
+    print(f"[decqn] error: {report.get('message')}", file=sys.stderr, flush=True)
     return 1
   if status == "stopped":  # Ctrl-C / SIGTERM: actors end by signal, which Launchpad may report as failures
     print("[decqn] stopped before num_steps; rerun the same command to resume from the last checkpoint", flush=True)

@@ -16,7 +16,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import dataclasses  # pylint: disable=g-import-not-at-top,wrong-import-position
 import importlib  # pylint: disable=wrong-import-position
-from typing import Any, Callable, Dict, Mapping, Optional, Tuple  # pylint: disable=wrong-import-position
+from typing import Any, Dict, Mapping, Optional, Tuple  # pylint: disable=wrong-import-position
 
 import dm_env  # pylint: disable=wrong-import-position
 import numpy as np  # pylint: disable=wrong-import-position
@@ -104,5 +104,3 @@ def make_observers(name: str) -> list:
   suite, _ = split_name(name)
   return list(getattr(_suite_module(suite), "make_observers", lambda: [])())
 
-
-EnvironmentFactory = Callable[[int], dm_env.Environment]
