@@ -3,9 +3,12 @@
 Each worker builds its parts from the same DecQNBuilder factories as --launch=single and only adds what a
 process needs: a run loop that watches Launchpad's stop event, checkpoints, and the stop condition.
 """
+import faulthandler
 import json
 import os
 import signal
+import sys
+import threading
 import time
 from typing import Any, Callable, List, Optional
 
@@ -33,6 +36,11 @@ REPLAY_CHECKPOINTS = os.path.join("checkpoints", "replay")
 EVALUATED_AT = "evaluator_actor_steps"  # counter key: the actor step of the newest evaluation
 EVALUATIONS = "evaluator_evaluations"
 COUNTER_CALL_TIMEOUT = 5.0  # seconds
+# The learner's calls to the counter: a call to a peer that has stopped waits for its whole deadline (courier
+# waits for the server to come back), and the learner must save and exit within Launchpad's 10 s notice.
+LEARNER_COUNTER_CALL_TIMEOUT = 1.0  # seconds
+STOP_GRACE_SECONDS = 4.0  # after SIGTERM/SIGINT, the learner's own stop path gets this long before the watchdog saves
+EXIT_GRACE_SECONDS = 2.0  # ... and the process this much longer to exit by itself (Launchpad kills at 10 s)
 
 
 def write_status(workdir: str, **status: Any) -> None:
@@ -48,6 +56,11 @@ def read_status(workdir: str) -> dict:
       return json.load(f)
   except (OSError, ValueError):
     return {}
+
+
+def _dump_stacks_on_sigusr2() -> None:
+  """`kill -USR2 <pid>` prints every thread's Python stack to the process's log under workdir/processes/."""
+  faulthandler.register(signal.SIGUSR2, all_threads=True)
 
 
 def _exit_on_stop(own_process: bool) -> None:
@@ -76,8 +89,9 @@ class _DeadlineClient:
   deadline the call returns control regularly, and a pending stop is acted on.
   """
 
-  def __init__(self, client: Any, timeout: float = COUNTER_CALL_TIMEOUT):
+  def __init__(self, client: Any, timeout: float = COUNTER_CALL_TIMEOUT, stopping: Callable[[], bool] = _stopped):
     self._client = type(client)(client.address, call_timeout=timeout)
+    self._stopping = stopping
 
   def __getattr__(self, method: str):
     function = getattr(self._client, method)
@@ -88,11 +102,48 @@ class _DeadlineClient:
           return function(*args, **kwargs)
         except Exception as error:  # pylint: disable=broad-except
           text = str(error).upper()
-          if _stopped() or not ("DEADLINE" in text or "UNAVAILABLE" in text):
+          if self._stopping() or not ("DEADLINE" in text or "UNAVAILABLE" in text):
             raise
           logging.info("courier call %s timed out; retrying", method)
 
     return call
+
+
+class _StopWatchdog:
+  """Sees SIGTERM/SIGINT the moment they arrive and guarantees the process ends inside Launchpad's notice.
+
+  Python runs signal handlers only on the main thread between bytecodes, so a learner whose main thread sits in a
+  long C++ call (XLA compiling the first step under load, an RPC to a peer that already stopped) learns of the stop
+  late, and Launchpad SIGKILLs whatever has not ended 10 s after the stop. `signal.set_wakeup_fd` has the C-level
+  handler write the signal number to a pipe at once; this thread reads it, gives the main thread's own stop path
+  `grace` seconds, then calls `on_timeout` (an emergency save) and ends the process.
+  """
+
+  def __init__(self, on_timeout: Callable[[], None], grace: float = STOP_GRACE_SECONDS,
+               exit_grace: float = EXIT_GRACE_SECONDS):
+    self.signalled = threading.Event()
+    self.done = threading.Event()  # set by the main thread once its stop path has saved and written the status
+    self._on_timeout, self._grace, self._exit_grace = on_timeout, grace, exit_grace
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)
+    signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)  # main thread only: raises ValueError elsewhere
+    threading.Thread(target=self._watch, args=(read_fd,), name="stop-watchdog", daemon=True).start()
+
+  def _watch(self, read_fd: int) -> None:
+    while not any(signum in os.read(read_fd, 64) for signum in (signal.SIGTERM, signal.SIGINT)):
+      pass
+    self.signalled.set()
+    if not self.done.wait(self._grace):
+      logging.warning("stop path still busy %.0f s after the signal; saving from the watchdog", self._grace)
+      try:
+        self._on_timeout()
+      except Exception:  # pylint: disable=broad-except
+        logging.exception("emergency save failed; the previous checkpoint stays the latest")
+    self.done.wait(self._exit_grace)
+    time.sleep(0.2 if self.done.is_set() else 0.0)  # a normal exit in progress usually completes in this time
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)  # pylint: disable=protected-access
 
 
 class CounterNode(counting.Counter):
@@ -110,13 +161,19 @@ class LearnerNode:
   """Steps the learner on Reverb batches, serves parameters, checkpoints, and stops the program at num_steps."""
 
   def __init__(self, config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec,
-               replay: reverb.Client, counter: counting.Counter, stop_program: Callable[[], None]):
+               replay: reverb.Client, counter: counting.Counter, stop_program: Callable[[], None],
+               own_process: bool = True):
+    _dump_stacks_on_sigusr2()
+    self._finish_lock = threading.Lock()
+    self._status_written = False
     self._config, self._options = config, options
-    # Our own client to the counter with a call deadline: on Ctrl-C the counter process may be gone before the
-    # learner's last calls, and a call without a deadline would wait for it forever (and lose the checkpoint).
-    counter = _DeadlineClient(counter)
-    self._replay, self._counter, self._stop_program = replay, counter, stop_program
     self._last_counts: dict = {}
+    self._built = False
+    self._watchdog = _StopWatchdog(self._emergency_save) if own_process else None
+    # Our own client to the counter with a short call deadline: on Ctrl-C the counter process may stop before
+    # the learner, and a call in flight then returns only at its deadline; the stop path itself makes no calls.
+    counter = _DeadlineClient(counter, timeout=LEARNER_COUNTER_CALL_TIMEOUT, stopping=self._stopping)
+    self._replay, self._counter, self._stop_program = replay, counter, stop_program
     builder = DecQNBuilder(config)
     networks = builder.make_networks(spec)
     self._learner = builder.make_learner(
@@ -128,19 +185,46 @@ class LearnerNode:
     latest = self._checkpointer.latest()
     if latest is not None:
       self._learner.restore(latest[1]["learner"])
+    self._built = True
 
   def get_variables(self, names: List[str]) -> List[Any]:
     return jax.device_get(self._learner.get_variables(names))
 
+  def _stopping(self) -> bool:
+    """Launchpad's stop event, or a stop signal the watchdog saw before the main thread could handle it."""
+    return _stopped() or (self._watchdog is not None and self._watchdog.signalled.is_set())
+
+  def _finish(self, status: str, save: bool) -> None:
+    """Saves (if `save`) and writes the final status, once: from the main thread or, late, from the watchdog."""
+    with self._finish_lock:
+      if self._status_written:
+        return
+      if save:
+        self.save(replay=False)
+      write_status(self._options.workdir, status=status, learner_steps=self._learner.num_steps,
+                   actor_steps=int(self._counts().get("actor_steps", 0)))
+      self._status_written = True
+
+  def _emergency_save(self) -> None:
+    if not self._built:  # stopped while still being built (or restored): nothing new to save
+      write_status(self._options.workdir, status="stopped", learner_steps=0, actor_steps=0)
+      return
+    if self._finish_lock.acquire(timeout=2.0):  # else the main thread is saving right now: leave it be
+      self._finish_lock.release()
+      self._finish("stopped", save=True)
+
   def save(self, replay: bool = True) -> None:
     """Learner state + counter state in one file, then (unless `replay=False`) Reverb's checkpoint of the table."""
     state = self._learner.save()
-    try:
-      counts = self._counter.save()
-    except Exception:  # pylint: disable=broad-except
-      if not _stopped():
-        raise
-      counts = {"counts": dict(self._last_counts), "cache": {}}  # the counter stopped first: newest counts seen
+    if self._stopping():  # the counter may be gone already: keep the newest counts seen (at most ~1 s old)
+      counts = {"counts": dict(self._last_counts), "cache": {}}
+    else:
+      try:
+        counts = self._counter.save()
+      except Exception:  # pylint: disable=broad-except
+        if not self._stopping():
+          raise
+        counts = {"counts": dict(self._last_counts), "cache": {}}
     steps = int(counts["counts"].get("actor_steps", 0))
     self._checkpointer.save(steps, {"learner": state, "counter": counts})
     if not replay:
@@ -148,7 +232,7 @@ class LearnerNode:
     try:
       self._replay.checkpoint()
     except Exception as error:  # pylint: disable=broad-except
-      if not _stopped():
+      if not self._stopping():
         raise
       # On Ctrl-C the replay process stops alongside us: the previous replay checkpoint stays the latest.
       logging.warning("replay checkpoint skipped while stopping: %s", error)
@@ -158,7 +242,7 @@ class LearnerNode:
     last_checkpoint = last_check = time.time()
     status = "stopped"
     try:
-      while not _stopped():
+      while not self._stopping():
         self._learner.step(timeout=1.0)
         now = time.time()
         if now - last_check >= 1.0:
@@ -177,28 +261,33 @@ class LearnerNode:
       self._stop_program()
       return
     except Exception:  # pylint: disable=broad-except
-      if not _stopped():
+      if not self._stopping():
         raise
       # A counter or replay call failed because the program is stopping: save what we have below.
-    # On Ctrl-C / SIGTERM the replay process is stopping too: save the learner at once, keep the last replay
-    # checkpoint (Launchpad kills what has not stopped within its termination notice).
-    self.save(replay=status == "finished")
     if status == "finished":
+      self.save(replay=True)
       self._drain(until=lambda: self._counter.get_counts().get(EVALUATED_AT, -1) >= self._config.num_steps,
                   timeout=600.0)
-    write_status(self._options.workdir, status=status, learner_steps=self._learner.num_steps,
-                 actor_steps=int(self._counts().get("actor_steps", 0)))
+      self._finish(status, save=False)
+    else:
+      # On Ctrl-C / SIGTERM the replay process is stopping too: save the learner at once, keep the last replay
+      # checkpoint (Launchpad kills what has not stopped within its termination notice).
+      self._finish(status, save=True)
+    if self._watchdog is not None:
+      self._watchdog.done.set()
     self._stop_program()
     if status == "finished":
       # Threaded launches: actor threads leave at their next step once they see the stop; keep them unblocked.
       self._drain(until=lambda: False, timeout=3.0)
 
   def _counts(self) -> dict:
-    """The counter's counts, or the newest ones seen when the counter has already stopped."""
+    """The counter's counts, or the newest ones seen when the program is stopping (the counter may be gone)."""
+    if self._stopping():
+      return self._last_counts
     try:
       self._last_counts = self._counter.get_counts()
     except Exception:  # pylint: disable=broad-except
-      if not _stopped():
+      if not self._stopping():
         raise
     return self._last_counts
 
@@ -241,6 +330,7 @@ class ActorNode:
                replay: reverb.Client, learner: Any, counter: counting.Counter, own_process: bool = True):
     self._own_process = own_process
     _exit_on_stop(own_process)  # first: a stop during start-up must not leave this process behind
+    _dump_stacks_on_sigusr2()
     learner, counter = _DeadlineClient(learner), _DeadlineClient(counter)
     builder = DecQNBuilder(config)
     seed = config.seed * 1000 + actor_id
@@ -270,6 +360,7 @@ class EvaluatorNode:
                counter: counting.Counter, own_process: bool = True):
     self._own_process = own_process
     _exit_on_stop(own_process)  # first: a stop during start-up must not leave this process behind
+    _dump_stacks_on_sigusr2()
     learner, counter = _DeadlineClient(learner), _DeadlineClient(counter)
     builder = DecQNBuilder(config)
     seed = config.seed * 1000 + 999_983

@@ -9,6 +9,7 @@
 The program does not depend on the launch type; this module only wires nodes and launches.
 """
 import os
+import signal
 import sys
 import threading
 from typing import Optional
@@ -47,10 +48,10 @@ def build_program(config: DecQNConfig, options: RunOptions, spec: specs.Environm
         checkpoint_ctor=functools.partial(_replay_checkpointer, replay_dir)))
   with program.group("counter"):
     counter = program.add_node(lp.CourierNode(nodes.CounterNode, options.workdir))
+  own_process = launch_type not in ("local_mt", "test_mt")
   with program.group("learner"):
     learner = program.add_node(lp.CourierNode(nodes.LearnerNode, config, options, spec, replay, counter,
-                                              lp.make_program_stopper(launch_type)))
-  own_process = launch_type not in ("local_mt", "test_mt")
+                                              lp.make_program_stopper(launch_type), own_process))
   with program.group("actor"):
     for actor_id in range(num_actors):
       program.add_node(lp.CourierNode(nodes.ActorNode, config, options, spec, actor_id, replay, learner, counter,
@@ -110,6 +111,11 @@ def launch(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec
     kwargs = dict(terminal="output_to_files", local_resources=_local_resources(program, True))
   print(f"[decqn] launching {num_actors} actor(s) with launch={launch_type}; process logs in {paths['processes']}",
         flush=True)
+  interrupted = threading.Event()
+  if threading.current_thread() is threading.main_thread():
+    # Installed before lp.launch, so Launchpad's own handlers call these as well (Launchpad does the stopping).
+    for signum in (signal.SIGINT, signal.SIGTERM):
+      signal.signal(signum, lambda *_: interrupted.set())
   manager = lp.launch(program, launch_type=launch_type, **kwargs)
   if launch_type not in ("local_mp", "local_mt", "test_mp", "test_mt"):
     return 0  # remote launchers return once the program is submitted
@@ -133,7 +139,8 @@ def launch(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec
   if status == "non_finite_loss":
     print(f"[decqn] error: {report.get('message')}", file=sys.stderr, flush=True)
     return 1
-  if status == "stopped":  # Ctrl-C / SIGTERM: actors end by signal, which Launchpad may report as failures
+  if status == "stopped" or interrupted.is_set():  # Ctrl-C / SIGTERM (actors end by signal, which Launchpad
+    # may report as failures; a learner stopped while starting up may have had nothing to write)
     print("[decqn] stopped before num_steps; rerun the same command to resume from the last checkpoint", flush=True)
     return 130
   reason = f": {failure[0]}" if failure else ""
