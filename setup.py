@@ -12,6 +12,7 @@ setup(
     entry_points={
         "console_scripts": [
             "decqn-train=launch.train:run",
+            "decqn-video=launch.video:run",
             "decqn-bench=launch.bench:run",
             "decqn-bench-distributed=launch.bench_distributed:run",
             "decqn-sweep=experiments.sweep:run",

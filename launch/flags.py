@@ -57,6 +57,8 @@ flags.DEFINE_integer("max_episode_steps", None, "gym / metaworld: episode length
 flags.DEFINE_float("checkpoint_every_seconds", 300.0, "Seconds between checkpoints.")
 flags.DEFINE_float("progress_every_seconds", 5.0, "Seconds between terminal progress lines.")
 flags.DEFINE_float("learner_log_every_seconds", 10.0, "Seconds between learner CSV/TensorBoard rows.")
+flags.DEFINE_integer("video_every", 0, "Actor steps between videos of a greedy evaluation episode (workdir/videos/ "
+                     "and TensorBoard); 0 = no videos.")
 
 FLAGS = flags.FLAGS
 
@@ -70,6 +72,7 @@ class RunOptions:
   checkpoint_every_seconds: float
   progress_every_seconds: float
   learner_log_every_seconds: float
+  video_every: int = 0
 
   def to_dict(self) -> Dict[str, Any]:
     d = dataclasses.asdict(self)
@@ -93,7 +96,7 @@ def run_options_from_flags(config: DecQNConfig) -> RunOptions:
   return RunOptions(workdir=os.path.abspath(workdir), launch=FLAGS.launch, num_actors=FLAGS.num_actors, env_options=env_options,
                     checkpoint_every_seconds=FLAGS.checkpoint_every_seconds,
                     progress_every_seconds=FLAGS.progress_every_seconds,
-                    learner_log_every_seconds=FLAGS.learner_log_every_seconds)
+                    learner_log_every_seconds=FLAGS.learner_log_every_seconds, video_every=FLAGS.video_every)
 
 
 def from_flags() -> Tuple[DecQNConfig, RunOptions]:

@@ -25,7 +25,7 @@ from decqn_acme.agents.decqn.builder import DecQNBuilder
 from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.agents.decqn.learning import NonFiniteLossError
 from decqn_acme.checkpointing import Checkpointer
-from decqn_acme.evaluation import Evaluator
+from decqn_acme.evaluation import Evaluator, VideoOptions
 from decqn_acme.logging import make_logger
 from launch.common import environment_factory, workdir_paths
 from launch.flags import RunOptions
@@ -368,7 +368,8 @@ class EvaluatorNode:
     actor = builder.make_actor(builder.make_networks(spec), learner, seed=seed, evaluation=True)
     self._evaluator = Evaluator(environment_factory(config, options)(seed), actor, counter,
                                 make_logger(options.workdir, "evaluator", "actor_steps"), config.eval_episodes,
-                                observers=environments.make_observers(config.env))
+                                observers=environments.make_observers(config.env),
+                                video=VideoOptions.for_workdir(options.workdir, options.video_every))
 
   def run(self) -> None:
     counts = self._counter.get_counts()

@@ -17,7 +17,7 @@ from decqn_acme.agents.decqn.builder import DecQNBuilder
 from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.agents.decqn.learning import NonFiniteLossError
 from decqn_acme.checkpointing import Checkpointer
-from decqn_acme.evaluation import Evaluator
+from decqn_acme.evaluation import Evaluator, VideoOptions
 from decqn_acme.local_layout import LearningActor
 from decqn_acme.logging import ProgressPrinter, make_logger
 from launch.common import environment_factory, workdir_paths
@@ -70,7 +70,8 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
   eval_actor = builder.make_actor(networks, learner, config.seed + 1, evaluation=True, update_period=1,
                                   asynchronous=False)
   evaluator = Evaluator(eval_env, eval_actor, counter, make_logger(options.workdir, "evaluator", "actor_steps"),
-                        config.eval_episodes, observers=environments.make_observers(config.env))
+                        config.eval_episodes, observers=environments.make_observers(config.env),
+                        video=VideoOptions.for_workdir(options.workdir, options.video_every))
 
   # A resumed run evaluated at its last step already: continue the curve at the next multiple of eval_every.
   next_eval = (start_steps // config.eval_every + 1) * config.eval_every if start_steps else 0

@@ -27,6 +27,8 @@ BAD_INPUTS = [
     (["--obs=pixels", "--env=dmc:cartpole_swingup", "--max_replay_size=100000000"], "the largest --max_replay_size"),
     (["--env=matrix:penalty", "--variant=2step"], "variant"),
     (["positional"], "unexpected arguments"),
+    (["--video_every=-1"], "--video_every=-1: must be >= 0"),
+    (["--env=matrix:two_step", "--video_every=100"], "'matrix' tasks have no rendering"),
 ]
 
 

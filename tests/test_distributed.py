@@ -30,11 +30,27 @@ def _tagged(tag: str):
   return found
 
 
+_STARTED = []  # (process, tag) of every launch, so a failing test cannot leave its program running
+
+
+@pytest.fixture(autouse=True)
+def _kill_what_a_test_left_running():
+  yield
+  while _STARTED:
+    process, tag = _STARTED.pop()
+    if process.poll() is None:
+      os.killpg(process.pid, signal.SIGKILL)
+    for leftover in _tagged(tag):
+      leftover.kill()
+
+
 def _start(workdir, args, tag):
   env = dict(os.environ, DECQN_TEST_TAG=tag, JAX_PLATFORMS="cpu")
-  return subprocess.Popen([sys.executable, "-m", "launch.train", f"--workdir={workdir}", *FAST, *args], cwd=ROOT,
-                          env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                          start_new_session=True)
+  process = subprocess.Popen([sys.executable, "-m", "launch.train", f"--workdir={workdir}", *FAST, *args], cwd=ROOT,
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             start_new_session=True)
+  _STARTED.append((process, tag))
+  return process
 
 
 def _finish(process, timeout=480):
@@ -101,7 +117,7 @@ def test_sigint_stops_everything_and_stays_resumable(tmp_path):
   process = _start(workdir, ["--launch=local_mp", "--num_actors=2", "--num_steps=1000000", "--eval_every=100000",
                              "--checkpoint_every_seconds=5"], tag)
   learner_log = workdir / "logs" / "learner" / "logs.csv"
-  deadline = time.time() + 300
+  deadline = time.time() + 600  # start-up (imports, XLA compiles, min replay) is slow on a loaded 2-core machine
   while time.time() < deadline and not (learner_log.exists() and len(_rows(learner_log)) >= 2):
     assert process.poll() is None, process.stdout.read()[-3000:]
     time.sleep(1)
