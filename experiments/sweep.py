@@ -412,6 +412,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 def run() -> None:
+  from launch.signals import stop_on_signals  # pylint: disable=g-import-not-at-top
+  stop_on_signals()  # Ctrl-C / SIGTERM stop the runs (they checkpoint), even for a sweep started in the background
   sys.exit(main())
 
 

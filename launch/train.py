@@ -1,11 +1,11 @@
 """decqn-train: flags -> config -> validate (one clear error line, exit 2) -> launch by --launch."""
-import signal
 import sys
 
 from absl import app, flags
 
 from launch import flags as run_flags  # defines the flags
 from launch import common
+from launch import signals
 from decqn_acme.errors import ConfigError
 
 
@@ -15,18 +15,6 @@ def _parse(argv):
   except flags.Error as error:
     print(f"decqn-train: error: {error}", file=sys.stderr)
     sys.exit(2)
-
-
-def _raise_keyboard_interrupt(signum, frame) -> None:
-  del signum, frame
-  raise KeyboardInterrupt
-
-
-def _stop_on_signals() -> None:
-  """Ctrl-C and SIGTERM stop a single-process run cleanly (checkpoint, exit 130), even when the process was
-  started with SIGINT ignored, as shells do for background jobs (`cmd &`, nohup)."""
-  signal.signal(signal.SIGINT, signal.default_int_handler)
-  signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
 
 
 def main(argv) -> None:
@@ -44,7 +32,7 @@ def main(argv) -> None:
   print(f"[decqn] {config.env}: obs {tuple(spec.observations.shape)}, {spec.actions.shape[0]} action dims x "
         f"{config.num_bins} bins; launch={options.launch}; config in {path}", flush=True)
   if options.launch == "single":
-    _stop_on_signals()
+    signals.stop_on_signals()  # Ctrl-C / SIGTERM: checkpoint, exit 130
     from launch import single  # pylint: disable=g-import-not-at-top
     sys.exit(single.run(config, options))
   from launch import program  # pylint: disable=g-import-not-at-top

@@ -1,7 +1,7 @@
 """decqn-video --workdir=W: films the greedy policy of a run's newest checkpoint.
 
   decqn-video --workdir=runs/walker_walk                  # -> runs/walker_walk/videos/policy_<actor steps>.mp4
-  decqn-video --workdir=W --episodes=3 --gif               # three episodes, plus a small GIF of the first one
+  decqn-video --workdir=W --episodes=3 --gif               # three episodes, each also as a small 10 s GIF
 
 Reads W/config.json (environment and network) and W/checkpoints/learner/ (parameters), renders offscreen (EGL),
 prints each episode's return and the files written. Works for any launch type; the run may still be training.
@@ -19,8 +19,9 @@ flags.DEFINE_string("workdir", None, "The run directory (holds config.json and c
 flags.DEFINE_integer("episodes", 1, "Greedy episodes to film (one file each).")
 flags.DEFINE_integer("seed", 12345, "Environment seed of the first episode.")
 flags.DEFINE_string("out", None, "Output directory (default: WORKDIR/videos).")
-flags.DEFINE_boolean("gif", False, "Also write a small animated GIF of each episode (for READMEs).")
+flags.DEFINE_boolean("gif", False, "Also write a small animated GIF of each episode's first 10 s (for READMEs).")
 FLAGS = flags.FLAGS
+GIF_SECONDS = 10
 
 
 class _FixedParameters:
@@ -85,7 +86,7 @@ def film(workdir: str, episodes: int = 1, seed: int = 12345, out: Optional[str] 
     written.append(video.write_video(recorder.frames, name))
     if gif:
       with open(name + ".gif", "wb") as f:
-        f.write(video.encode_gif(recorder.frames))
+        f.write(video.encode_gif(recorder.frames[:GIF_SECONDS * video.FPS], max_frames=GIF_SECONDS * video.FPS // 2))
       written.append(name + ".gif")
     print(f"[decqn-video] {config.env} at actor step {actor_steps}: episode {episode} return "
           f"{float(result['episode_return']):.1f} -> {', '.join(written[-2 if gif else -1:])}", flush=True)
