@@ -315,3 +315,31 @@ def test_real_tiny_matrix_sweep_then_plot(tmp_path):
     mean, std = (float(v) for v in cells[2].split(" ± "))
     assert 0.0 <= mean <= 8.0 and std == 0.0
     assert cells[3:] == ["1", "300", "300"]
+
+
+def test_sweep_started_in_the_background_stops_on_sigint_and_its_run_checkpoints(tmp_path):
+  """Shells start background jobs with SIGINT ignored; the sweep still stops on it and its runs save and exit."""
+  import signal  # pylint: disable=g-import-not-at-top
+  import time  # pylint: disable=g-import-not-at-top
+  root = tmp_path / "sweeps"
+  process = subprocess.Popen(
+      [sys.executable, "-m", "experiments.sweep", "matrix_games", "--tasks=matrix:two_step", "--variants=decqn",
+       "--seeds=1", f"--root={root}", "--set", "hidden_size=32", "--set", "min_replay_size=100",
+       "--set", "checkpoint_every_seconds=1000"],
+      cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+      env=dict(os.environ, JAX_PLATFORMS="cpu"), start_new_session=True,
+      preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+  run = root / "matrix_games" / "decqn" / "matrix_two_step" / "seed0"
+  try:
+    deadline = time.time() + 300
+    while time.time() < deadline and not (run / "logs" / "evaluator" / "logs.csv").exists():
+      assert process.poll() is None, process.stdout.read()[-3000:]
+      time.sleep(1)
+    process.send_signal(signal.SIGINT)
+    output, _ = process.communicate(timeout=150)
+  finally:
+    if process.poll() is None:
+      os.killpg(process.pid, signal.SIGKILL)  # the sweep and the run it started
+  assert process.returncode == 130, output[-3000:]
+  assert "interrupted" in output
+  assert os.listdir(run / "checkpoints" / "learner"), "the interrupted run saved no checkpoint"
