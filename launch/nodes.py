@@ -130,8 +130,10 @@ class _StopWatchdog:
     threading.Thread(target=self._watch, args=(read_fd,), name="stop-watchdog", daemon=True).start()
 
   def _watch(self, read_fd: int) -> None:
-    while not any(signum in os.read(read_fd, 64) for signum in (signal.SIGTERM, signal.SIGINT)):
-      pass
+    while True:
+      data = os.read(read_fd, 64)  # one byte per signal caught (Launchpad's SIGALRM countdown included)
+      if signal.SIGTERM in data or signal.SIGINT in data:
+        break
     self.signalled.set()
     if not self.done.wait(self._grace):
       logging.warning("stop path still busy %.0f s after the signal; saving from the watchdog", self._grace)
