@@ -14,6 +14,7 @@ from PIL import Image
 from decqn_acme import environments, video
 from decqn_acme.environments import EnvironmentOptions
 from decqn_acme.errors import ConfigError
+from tests.test_suites_e2e import TINY  # the same tiny-run flags as the suites' end-to-end runs
 from acme import core
 
 class _RandomBins(core.Actor):
@@ -36,8 +37,6 @@ class _RandomBins(core.Actor):
 
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-TINY = ["--hidden_size=32", "--batch_size=16", "--min_replay_size=50", "--eval_episodes=1", "--eval_every=100000",
-        "--max_replay_size=5000", "--learner_log_every_seconds=0.5"]
 
 
 @pytest.mark.parametrize("name", ["dmc:cartpole_swingup", "gym:HalfCheetah-v5", "metaworld:reach-v3"])
