@@ -10,6 +10,11 @@ from typing import Any, Dict, Optional
 from acme.utils import loggers
 from acme.utils.loggers import tf_summary
 
+# Training episodes reach TensorBoard at most once a second (every one still goes to the CSV), as Acme's default
+# loggers do: a TensorBoard write costs ~2 ms of TF op dispatch (measured: 2.3 ms vs 0.07 ms per row), i.e. ~2 ms
+# per environment step on the 1-step matrix games, where every step is an episode.
+ACTOR_TENSORBOARD_EVERY_SECONDS = 1.0
+
 
 class SharedCSVLogger(loggers.Logger):
   """Appends rows to `<workdir>/logs/<label>/logs.csv`, safe for several processes writing one file.
@@ -48,16 +53,20 @@ class SharedCSVLogger(loggers.Logger):
 
 
 def make_logger(workdir: str, label: str, steps_key: Optional[str] = None, tensorboard: bool = True,
-                extra: Optional[Dict[str, Any]] = None) -> loggers.Logger:
+                extra: Optional[Dict[str, Any]] = None, tensorboard_every_seconds: float = 0.0) -> loggers.Logger:
   """CSV (locked and flushed every row, so a crash never loses a written row) plus TensorBoard scalars.
 
-  `extra` columns (e.g. actor_id) are added to every CSV row.
+  `extra` columns (e.g. actor_id) are added to every CSV row. With `tensorboard_every_seconds` > 0, TensorBoard
+  gets at most one row per that many seconds (the CSV still gets every row).
   """
   destinations = [SharedCSVLogger(workdir, label, extra)]
   if tensorboard:
     suffix = "".join(f"_{k}{v}" for k, v in sorted((extra or {}).items()))
-    destinations.append(tf_summary.TFSummaryLogger(os.path.join(workdir, "tensorboard", label + suffix),
-                                                   label=label, steps_key=steps_key))
+    summary: loggers.Logger = tf_summary.TFSummaryLogger(os.path.join(workdir, "tensorboard", label + suffix),
+                                                         label=label, steps_key=steps_key)
+    if tensorboard_every_seconds > 0:
+      summary = loggers.TimeFilter(summary, tensorboard_every_seconds)
+    destinations.append(summary)
   return loggers.NoneFilter(loggers.Dispatcher(destinations, serialize_fn=loggers.to_numpy))
 
 

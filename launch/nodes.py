@@ -26,7 +26,7 @@ from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.agents.decqn.learning import NonFiniteLossError
 from decqn_acme.checkpointing import Checkpointer
 from decqn_acme.evaluation import Evaluator, VideoOptions
-from decqn_acme.logging import make_logger
+from decqn_acme.logging import ACTOR_TENSORBOARD_EVERY_SECONDS, make_logger
 from launch.common import environment_factory, workdir_paths
 from launch.flags import RunOptions
 
@@ -338,7 +338,8 @@ class ActorNode:
     seed = config.seed * 1000 + actor_id
     self._config, self._counter = config, counter
     actor = builder.make_actor(builder.make_networks(spec), learner, seed=seed, adder=builder.make_adder(replay))
-    self._logger = make_logger(options.workdir, "actor", "actor_steps", extra={"actor_id": actor_id})
+    self._logger = make_logger(options.workdir, "actor", "actor_steps", extra={"actor_id": actor_id},
+                               tensorboard_every_seconds=ACTOR_TENSORBOARD_EVERY_SECONDS)
     self._loop = EnvironmentLoop(
         environment_factory(config, options)(seed), _StopAwareActor(actor),
         counter=counting.Counter(counter, "actor", time_delta=0.0), logger=self._logger,

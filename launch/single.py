@@ -19,7 +19,7 @@ from decqn_acme.agents.decqn.learning import NonFiniteLossError
 from decqn_acme.checkpointing import Checkpointer
 from decqn_acme.evaluation import Evaluator, VideoOptions
 from decqn_acme.local_layout import LearningActor
-from decqn_acme.logging import ProgressPrinter, make_logger
+from decqn_acme.logging import ACTOR_TENSORBOARD_EVERY_SECONDS, ProgressPrinter, make_logger
 from launch.common import environment_factory, workdir_paths
 from launch.flags import RunOptions
 
@@ -63,7 +63,8 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
   learning_actor = LearningActor(actor, learner, config, start_env_steps=start_steps,
                                  start_learner_steps=learner.num_steps,
                                  on_step=lambda env_steps, sgd_steps: progress.maybe_print(env_steps, sgd_steps))
-  actor_logger = make_logger(options.workdir, "actor", "actor_steps")
+  actor_logger = make_logger(options.workdir, "actor", "actor_steps",
+                             tensorboard_every_seconds=ACTOR_TENSORBOARD_EVERY_SECONDS)
   loop = EnvironmentLoop(env, learning_actor, counter=counting.Counter(counter, "actor", time_delta=0.0),
                          logger=actor_logger, label="actor",
                          observers=environments.make_observers(config.env))
