@@ -62,6 +62,7 @@ def film(workdir: str, episodes: int = 1, seed: int = 12345, out: Optional[str] 
   import functools  # pylint: disable=g-import-not-at-top
   from acme import specs  # pylint: disable=g-import-not-at-top
   from acme.environment_loop import EnvironmentLoop  # pylint: disable=g-import-not-at-top
+  from acme.utils import loggers  # pylint: disable=g-import-not-at-top
   from decqn_acme import environments, video  # pylint: disable=g-import-not-at-top
   from decqn_acme.agents.decqn.builder import DecQNBuilder  # pylint: disable=g-import-not-at-top
   from decqn_acme.agents.decqn.learning import TrainingState  # pylint: disable=g-import-not-at-top
@@ -81,7 +82,9 @@ def film(workdir: str, episodes: int = 1, seed: int = 12345, out: Optional[str] 
                                evaluation=True, update_period=1, asynchronous=False)
     recorder = video.FrameRecorder()
     recorder.enabled = True
-    result = EnvironmentLoop(env, actor, should_update=False, observers=[recorder]).run_episode()
+    # NoOpLogger: without one, Acme's default logger would write a CSV under ~/acme for every call.
+    result = EnvironmentLoop(env, actor, logger=loggers.NoOpLogger(), should_update=False,
+                             observers=[recorder]).run_episode()
     name = os.path.join(out, f"policy_{actor_steps:09d}" + (f"_episode{episode}" if episodes > 1 else ""))
     written.append(video.write_video(recorder.frames, name))
     if gif:

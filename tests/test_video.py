@@ -75,9 +75,9 @@ def test_recorder_films_only_enabled_episodes_and_files_decode(tmp_path):
   assert 50 <= gif.n_frames <= 100  # every k-th frame, at most max_frames
 
 
-def _run(module, args):
+def _run(module, args, **env):
   return subprocess.run([sys.executable, "-m", module, *args], cwd=ROOT, capture_output=True, text=True,
-                        timeout=600, env=dict(os.environ, JAX_PLATFORMS="cpu"))
+                        timeout=600, env=dict(os.environ, JAX_PLATFORMS="cpu", **env))
 
 
 def test_video_every_films_evaluations_and_decqn_video_films_the_checkpoint(tmp_path):
@@ -96,8 +96,11 @@ def test_video_every_films_evaluations_and_decqn_video_films_the_checkpoint(tmp_
           if value.HasField("image")]
   assert sorted(tags) == [("evaluator/video", 0), ("evaluator/video", 300)], tags
 
-  result = _run("launch.video", [f"--workdir={workdir}", "--gif"])
+  home = tmp_path / "home"
+  home.mkdir()
+  result = _run("launch.video", [f"--workdir={workdir}", "--gif"], HOME=str(home))
   assert result.returncode == 0, result.stderr[-3000:]
+  assert not (home / "acme").exists()  # no stray Acme default-logger CSVs in the user's home
   assert "return" in result.stdout
   assert os.path.exists(workdir / "videos" / "policy_000000300.mp4")
   assert Image.open(workdir / "videos" / "policy_000000300.gif").n_frames > 10
