@@ -11,7 +11,7 @@ Each run trains in `<--root>/<figure>/<variant>/<task with ':' -> '_'>/seed<k>` 
 and its output appended to WORKDIR/sweep.log. Rerunning the sweep skips finished runs and reruns unfinished ones
 with the same command, which makes decqn-train resume from the workdir's checkpoint. A run is finished when
   * its evaluator CSV (logs/evaluator/logs.csv) has an evaluation at actor_steps >= STEPS, or
-  * status.json (distributed launches) says {"status": "finished"} (with actor_steps >= STEPS if recorded), or
+  * status.json (written by every launch type) says {"status": "finished"} (with actor_steps >= STEPS if recorded), or
   * sweep_status.json (written by this tool after decqn-train exited 0) says finished at num_steps >= STEPS.
 Runs the figure predicts to hit decqn-train's joint-action memory guard (DQN on high-dimensional tasks) are launched
 too; when they exit 2 with that error they are reported as `memory-error` (the paper's result), not as failures,
@@ -38,6 +38,7 @@ import sys
 import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
+from decqn_acme import run_state
 from experiments import figures as figure_registry
 from experiments import spec
 
@@ -85,7 +86,7 @@ def evaluated_steps(workdir: str) -> Optional[int]:
 def run_state(workdir: str, steps: int) -> Tuple[str, Optional[int]]:
   """('finished' | 'memory-error' | 'partial' | 'new', steps reached so far) of a workdir for a budget of `steps`."""
   reached = evaluated_steps(workdir)
-  status = _read_json(os.path.join(workdir, "status.json"))
+  status = run_state.read_status(workdir)
   sweep_status = _read_json(os.path.join(workdir, SWEEP_STATUS))
   if reached is not None and reached >= steps:
     return "finished", reached

@@ -1,14 +1,13 @@
 """Shared wiring for every launch type: environment factories, validation before start, the workdir layout."""
-import dataclasses
 import functools
-import json
 import os
-from typing import Callable
+from typing import Any, Callable, Dict, Optional, Tuple
 
 import dm_env
 from acme import specs
 
 from decqn_acme import environments
+from decqn_acme import run_state
 from decqn_acme import video
 from decqn_acme.environments import memory
 from decqn_acme.agents.decqn.config import DecQNConfig
@@ -32,6 +31,10 @@ def validate(config: DecQNConfig, options: RunOptions) -> specs.EnvironmentSpec:
     raise ConfigError(f"--num_actors={options.num_actors}: must be a positive integer")
   if options.video_every < 0:
     raise ConfigError(f"--video_every={options.video_every}: must be >= 0 (0 = no videos)")
+  for name in ("obs_noise", "reward_noise"):
+    value = getattr(options.env_options, name)
+    if not value >= 0.0:  # also refuses NaN
+      raise ConfigError(f"--{name}={value}: must be >= 0 (the standard deviation of Gaussian noise; 0 = none)")
   config.validate()
   environments.check_name(config.env)
   if options.video_every:
@@ -61,19 +64,25 @@ def check_rendering(env: dm_env.Environment) -> None:
                       "(libegl1) or set MUJOCO_GL=osmesa") from error
 
 
-def write_config(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec) -> str:
-  os.makedirs(options.workdir, exist_ok=True)
-  path = os.path.join(options.workdir, "config.json")
-  resolved = {
-      "agent": config.to_dict(),
-      "run": options.to_dict(),
-      "environment": {"observation_shape": list(spec.observations.shape),
-                      "num_action_dims": int(spec.actions.shape[0]), "num_bins": config.num_bins},
-  }
-  with open(path + ".tmp", "w") as f:
-    json.dump(resolved, f, indent=2, sort_keys=True)
-  os.replace(path + ".tmp", path)
-  return path
+def resolved_config(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec) -> Dict[str, Any]:
+  """config.json's content: what a resumed run is compared with, and whose settings every checkpoint carries."""
+  return run_state.resolved_config(config.to_dict(), options.to_dict(), spec.observations.shape,
+                                   spec.actions.shape[0], config.num_bins)
+
+
+def learner_template(config: DecQNConfig, spec: specs.EnvironmentSpec) -> Any:
+  """A freshly initialised learner state: the structure, shapes and dtypes a checkpoint must match."""
+  import jax  # pylint: disable=g-import-not-at-top
+  from decqn_acme.agents.decqn.builder import DecQNBuilder  # pylint: disable=g-import-not-at-top
+  from decqn_acme.agents.decqn.learning import init_training_state  # pylint: disable=g-import-not-at-top
+  networks = DecQNBuilder(config).make_networks(spec)
+  return jax.device_get(init_training_state(networks, config, jax.random.PRNGKey(config.seed)))
+
+
+def start_run(config: DecQNConfig, options: RunOptions,
+              spec: specs.EnvironmentSpec) -> Tuple[run_state.WorkdirLock, Optional[run_state.Checkpoint]]:
+  """The workdir checks of run_state.start (ConfigError before anything is written), then config.json."""
+  return run_state.start(options.workdir, resolved_config(config, options, spec), learner_template(config, spec))
 
 
 def workdir_paths(workdir: str) -> dict:

@@ -4,7 +4,6 @@ Each worker builds its parts from the same DecQNBuilder factories as --launch=si
 process needs: a run loop that watches Launchpad's stop event, checkpoints, and the stop condition.
 """
 import faulthandler
-import json
 import os
 import signal
 import sys
@@ -21,18 +20,15 @@ from acme.environment_loop import EnvironmentLoop
 from acme.utils import counting
 
 from decqn_acme import environments
+from decqn_acme import run_state
 from decqn_acme.agents.decqn.builder import DecQNBuilder
 from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.agents.decqn.learning import NonFiniteLossError
-from decqn_acme.checkpointing import Checkpointer
 from decqn_acme.evaluation import Evaluator, VideoOptions
 from decqn_acme.logging import ACTOR_TENSORBOARD_EVERY_SECONDS, make_logger
-from launch.common import environment_factory, workdir_paths
+from launch.common import environment_factory, resolved_config
 from launch.flags import RunOptions
 
-STATUS_FILE = "status.json"
-LEARNER_CHECKPOINTS = os.path.join("checkpoints", "learner")
-REPLAY_CHECKPOINTS = os.path.join("checkpoints", "replay")
 EVALUATED_AT = "evaluator_actor_steps"  # counter key: the actor step of the newest evaluation
 EVALUATIONS = "evaluator_evaluations"
 COUNTER_CALL_TIMEOUT = 5.0  # seconds
@@ -43,19 +39,11 @@ STOP_GRACE_SECONDS = 4.0  # after SIGTERM/SIGINT, the learner's own stop path ge
 EXIT_GRACE_SECONDS = 2.0  # ... and the process this much longer to exit by itself (Launchpad kills at 10 s)
 
 
-def write_status(workdir: str, **status: Any) -> None:
-  path = os.path.join(workdir, STATUS_FILE)
-  with open(path + ".tmp", "w") as f:
-    json.dump({**status, "time": time.time()}, f)
-  os.replace(path + ".tmp", path)
-
-
-def read_status(workdir: str) -> dict:
-  try:
-    with open(os.path.join(workdir, STATUS_FILE)) as f:
-      return json.load(f)
-  except (OSError, ValueError):
-    return {}
+# The workdir's files belong to decqn_acme.run_state (one layout for every launch type); re-exported for callers.
+STATUS_FILE = run_state.STATUS_FILE
+LEARNER_CHECKPOINTS = run_state.LEARNER_CHECKPOINTS
+write_status = run_state.write_status
+read_status = run_state.read_status
 
 
 def _dump_stacks_on_sigusr2() -> None:
@@ -153,9 +141,9 @@ class CounterNode(counting.Counter):
 
   def __init__(self, workdir: str):
     super().__init__()
-    latest = Checkpointer(os.path.join(workdir, LEARNER_CHECKPOINTS)).latest()
+    latest = run_state.learner_checkpointer(workdir).latest()  # the launcher validated it before the start
     if latest is not None:
-      self.restore(latest[1]["counter"])
+      self.restore(latest.counter)
       logging.info("counter restored: %s", self.get_counts())
 
 
@@ -183,10 +171,10 @@ class LearnerNode:
         counter=counting.Counter(counter, "learner", time_delta=1.0),
         logger=make_logger(options.workdir, "learner", "learner_steps"),
         log_every_seconds=options.learner_log_every_seconds)
-    self._checkpointer = Checkpointer(os.path.join(options.workdir, LEARNER_CHECKPOINTS))
-    latest = self._checkpointer.latest()
+    self._checkpointer = run_state.learner_checkpointer(options.workdir, resolved_config(config, options, spec))
+    latest = self._checkpointer.latest(template=self._learner.save())
     if latest is not None:
-      self._learner.restore(latest[1]["learner"])
+      self._learner.restore(latest.learner)
     self._built = True
 
   def get_variables(self, names: List[str]) -> List[Any]:
@@ -228,11 +216,12 @@ class LearnerNode:
           raise
         counts = {"counts": dict(self._last_counts), "cache": {}}
     steps = int(counts["counts"].get("actor_steps", 0))
-    self._checkpointer.save(steps, {"learner": state, "counter": counts})
+    self._checkpointer.save(steps, state, counts)
     if not replay:
       return
     try:
       self._replay.checkpoint()
+      run_state.drop_other_replay(self._options.workdir, rate_limited=True)
     except Exception as error:  # pylint: disable=broad-except
       if not self._stopping():
         raise

@@ -1,6 +1,7 @@
 """--launch=local_mp|local_mt|test_mt|test_mp|local_docker|vertex_ai: the DecQN Launchpad program.
 
   replay     lp.ReverbNode: the prioritized table (ratio rate limiter), checkpointed with Reverb's checkpointer
+             into checkpoints/replay/distributed/
   counter    Acme Counter aggregating actor and learner steps (restored from the learner checkpoint)
   learner    consumes prefetched batches, writes priorities, serves parameters, stops the program at num_steps
   actor      N environment loops, each with its own seed and environment, pulling parameters every K steps
@@ -16,6 +17,7 @@ from typing import Optional
 
 from acme import specs
 
+from decqn_acme import run_state
 from decqn_acme.agents.decqn.builder import DecQNBuilder
 from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.errors import ConfigError
@@ -29,11 +31,6 @@ def _replay_tables(config: DecQNConfig, spec: specs.EnvironmentSpec):
   return [DecQNBuilder(config).make_replay_table(spec, rate_limited=True)]
 
 
-def _replay_checkpointer(directory: str):
-  import reverb  # pylint: disable=g-import-not-at-top
-  return reverb.checkpointers.DefaultCheckpointer(path=directory)
-
-
 def build_program(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec, num_actors: int,
                   launch_type: str):
   """The lp.Program; every node is built from picklable constructors so any launch type can ship it."""
@@ -41,11 +38,10 @@ def build_program(config: DecQNConfig, options: RunOptions, spec: specs.Environm
   import launchpad as lp  # pylint: disable=g-import-not-at-top
 
   program = lp.Program(name="decqn")
-  replay_dir = os.path.join(options.workdir, nodes.REPLAY_CHECKPOINTS)
   with program.group("replay"):
     replay = program.add_node(lp.ReverbNode(
         functools.partial(_replay_tables, config, spec),
-        checkpoint_ctor=functools.partial(_replay_checkpointer, replay_dir)))
+        checkpoint_ctor=functools.partial(run_state.replay_checkpointer, options.workdir, True)))
   with program.group("counter"):
     counter = program.add_node(lp.CourierNode(nodes.CounterNode, options.workdir))
   own_process = launch_type not in ("local_mt", "test_mt")
@@ -103,8 +99,6 @@ def launch(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec
 
   launch_type, num_actors = options.launch, options.num_actors
   check_launch_type(launch_type)
-  if os.path.exists(os.path.join(options.workdir, nodes.STATUS_FILE)):
-    os.remove(os.path.join(options.workdir, nodes.STATUS_FILE))
   program = build_program(config, options, spec, num_actors, launch_type)
   kwargs = {}
   if launch_type == "local_mp":
@@ -130,7 +124,7 @@ def launch(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec
   waiter = threading.Thread(target=wait, daemon=True)
   waiter.start()
   _report_progress(waiter, config, options)
-  report = nodes.read_status(options.workdir)
+  report = run_state.read_status(options.workdir)
   status = report.get("status")
   if status == "finished":
     print(f"[decqn] done: {report.get('actor_steps')} actor steps, {report.get('learner_steps')} learner steps; "

@@ -2,8 +2,8 @@
 
 Built from the same builder factories as the distributed program; only the wiring differs.
 """
-import os
 import time
+from typing import Optional
 
 import jax
 import reverb
@@ -13,19 +13,23 @@ from acme.environment_loop import EnvironmentLoop
 from acme.utils import counting
 
 from decqn_acme import environments
-from decqn_acme.agents.decqn.builder import DecQNBuilder
+from decqn_acme import run_state
+from decqn_acme.agents.decqn.builder import TABLE, DecQNBuilder
 from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.agents.decqn.learning import NonFiniteLossError
-from decqn_acme.checkpointing import Checkpointer
 from decqn_acme.evaluation import Evaluator, VideoOptions
 from decqn_acme.local_layout import LearningActor
 from decqn_acme.logging import ACTOR_TENSORBOARD_EVERY_SECONDS, ProgressPrinter, make_logger
-from launch.common import environment_factory, workdir_paths
+from launch.common import environment_factory, resolved_config, workdir_paths
 from launch.flags import RunOptions
 
 
-def run(config: DecQNConfig, options: RunOptions) -> int:
-  """Trains until `num_steps` actor steps; returns the process exit code."""
+def run(config: DecQNConfig, options: RunOptions, checkpoint: Optional[run_state.Checkpoint] = None) -> int:
+  """Trains until `num_steps` actor steps; returns the process exit code.
+
+  `checkpoint`: what run_state.start found to resume from (validated against this learner before the start);
+  the in-process replay table resumes from its own Reverb checkpoint under checkpoints/replay/single/.
+  """
   paths = workdir_paths(options.workdir)
   builder = DecQNBuilder(config)
   make_env = environment_factory(config, options)
@@ -33,7 +37,8 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
   spec = specs.make_environment_spec(env)
   networks = builder.make_networks(spec)
 
-  server = reverb.Server([builder.make_replay_table(spec, rate_limited=False)], port=None)
+  server = reverb.Server([builder.make_replay_table(spec, rate_limited=False)], port=None,
+                         checkpointer=run_state.replay_checkpointer(options.workdir, rate_limited=False))
   address = f"localhost:{server.port}"
   client = reverb.Client(address)
 
@@ -43,18 +48,24 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
       counter=counting.Counter(counter, "learner", time_delta=0.0),
       logger=make_logger(options.workdir, "learner", "learner_steps"),
       log_every_seconds=options.learner_log_every_seconds)
-  checkpointer = Checkpointer(os.path.join(paths["checkpoints"], "learner"))
-  restored = checkpointer.latest()
-  if restored is not None:
-    learner.restore(restored[1]["learner"])
-    counter.restore(restored[1]["counter"])
-    print(f"[decqn] resumed from {checkpointer.directory} at actor step {counter.get_counts().get('actor_steps', 0)}",
-          flush=True)
+  checkpointer = run_state.learner_checkpointer(options.workdir, resolved_config(config, options, spec))
+  if checkpoint is not None:
+    learner.restore(checkpoint.learner)
+    counter.restore(checkpoint.counter)
+    replay_size = client.server_info()[TABLE].current_size
+    print(f"[decqn] resumed from {checkpoint.path} at actor step {counter.get_counts().get('actor_steps', 0)}, "
+          f"learner step {learner.num_steps}; replay table restored with {replay_size} items", flush=True)
 
   def save() -> None:
+    """Learner + counter checkpoint, then Reverb's checkpoint of the table (its size decides the cost)."""
     learning_actor.wait()
-    checkpointer.save(counter.get_counts().get("actor_steps", 0),
-                      {"learner": learner.save(), "counter": counter.save()})
+    checkpointer.save(counter.get_counts().get("actor_steps", 0), learner.save(), counter.save())
+    client.checkpoint()
+    run_state.drop_other_replay(options.workdir, rate_limited=False)
+
+  def finish(status: str, **fields) -> None:
+    run_state.write_status(options.workdir, status=status, learner_steps=learner.num_steps,
+                           actor_steps=int(counter.get_counts().get("actor_steps", 0)), **fields)
 
   start_steps = counter.get_counts().get("actor_steps", 0)
   progress = ProgressPrinter(config.num_steps, options.progress_every_seconds, start_steps=start_steps)
@@ -97,13 +108,16 @@ def run(config: DecQNConfig, options: RunOptions) -> int:
         save()
         last_checkpoint = time.time()
     save()
+    finish("finished")
   except NonFiniteLossError as error:
     print(f"[decqn] error: {error}", flush=True)
+    finish("non_finite_loss", message=str(error))
     exit_code = 1
   except KeyboardInterrupt:
     learning_actor.wait()
     print("[decqn] interrupted: saving a checkpoint; rerun the same command to resume", flush=True)
     save()
+    finish("stopped")
     exit_code = 130
   finally:
     server.stop()

@@ -25,16 +25,18 @@ def main(argv) -> None:
   try:
     config, options = run_flags.from_flags()
     spec = common.validate(config, options)
+    # Workdir checks (writable, not in use, same settings, a readable checkpoint) before anything is written;
+    # the lock is held by this process until it exits (Launchpad's child processes do not inherit it).
+    lock, checkpoint = common.start_run(config, options, spec)  # pylint: disable=unused-variable
   except ConfigError as error:
     print(f"decqn-train: error: {error}", file=sys.stderr)
     sys.exit(2)
-  path = common.write_config(config, options, spec)
   print(f"[decqn] {config.env}: obs {tuple(spec.observations.shape)}, {spec.actions.shape[0]} action dims x "
-        f"{config.num_bins} bins; launch={options.launch}; config in {path}", flush=True)
+        f"{config.num_bins} bins; launch={options.launch}; config in {options.workdir}/config.json", flush=True)
   if options.launch == "single":
     signals.stop_on_signals()  # Ctrl-C / SIGTERM: checkpoint, exit 130
     from launch import single  # pylint: disable=g-import-not-at-top
-    sys.exit(single.run(config, options))
+    sys.exit(single.run(config, options, checkpoint))
   from launch import program  # pylint: disable=g-import-not-at-top
   sys.exit(program.launch(config, options, spec))
 

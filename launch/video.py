@@ -6,7 +6,6 @@
 Reads W/config.json (environment and network) and W/checkpoints/learner/ (parameters), renders offscreen (EGL),
 prints each episode's return and the files written. Works for any launch type; the run may still be training.
 """
-import json
 import os
 import sys
 from typing import List, Optional
@@ -35,21 +34,26 @@ class _FixedParameters:
 
 
 def _load_run(workdir: str):
-  """(config, options, checkpoint) of a run directory; ConfigError with what is missing."""
+  """(config, environment options, newest readable checkpoint) of a run directory; ConfigError with what is
+  missing. The checkpoint is checked against the learner config.json describes (structure, shapes, settings)."""
+  from acme import specs  # pylint: disable=g-import-not-at-top
+  from decqn_acme import environments, run_state  # pylint: disable=g-import-not-at-top
   from decqn_acme.agents.decqn.config import DecQNConfig  # pylint: disable=g-import-not-at-top
-  from decqn_acme.checkpointing import Checkpointer  # pylint: disable=g-import-not-at-top
-  from decqn_acme.environments import EnvironmentOptions  # pylint: disable=g-import-not-at-top
-  path = os.path.join(workdir, "config.json")
-  if not os.path.exists(path):
+  from launch.common import learner_template  # pylint: disable=g-import-not-at-top
+  resolved = run_state.read_config(workdir)
+  if resolved is None:
     raise ConfigError(f"--workdir={workdir}: no config.json; pass the directory a decqn-train run wrote")
-  with open(path) as f:
-    resolved = json.load(f)
   config = DecQNConfig.from_dict(resolved["agent"])
   env_options = resolved["run"]["env_options"]
-  env_options = EnvironmentOptions(obs=env_options["obs"], obs_noise=env_options["obs_noise"],
-                                   reward_noise=env_options["reward_noise"],
-                                   extra=tuple(tuple(pair) for pair in env_options["extra"]))
-  latest = Checkpointer(os.path.join(workdir, "checkpoints", "learner")).latest()
+  env_options = environments.EnvironmentOptions(obs=env_options["obs"], obs_noise=env_options["obs_noise"],
+                                                reward_noise=env_options["reward_noise"],
+                                                extra=tuple(tuple(pair) for pair in env_options["extra"]))
+  env = environments.make_environment(config.env, config.seed, num_bins=config.num_bins, options=env_options)
+  try:
+    template = learner_template(config, specs.make_environment_spec(env))
+  finally:
+    env.close()
+  latest = run_state.learner_checkpointer(workdir, resolved).latest(template)
   if latest is None:
     raise ConfigError(f"--workdir={workdir}: no learner checkpoint yet under checkpoints/learner/ "
                       "(the first one is written after --checkpoint_every_seconds)")
@@ -65,9 +69,9 @@ def film(workdir: str, episodes: int = 1, seed: int = 12345, out: Optional[str] 
   from acme.utils import loggers  # pylint: disable=g-import-not-at-top
   from decqn_acme import environments, video  # pylint: disable=g-import-not-at-top
   from decqn_acme.agents.decqn.builder import DecQNBuilder  # pylint: disable=g-import-not-at-top
-  from decqn_acme.agents.decqn.learning import TrainingState  # pylint: disable=g-import-not-at-top
 
-  config, env_options, (actor_steps, checkpoint) = _load_run(workdir)
+  config, env_options, checkpoint = _load_run(workdir)
+  actor_steps = checkpoint.step
   video.check_renderable(config.env)
   make_env = functools.partial(environments.make_environment, config.env, num_bins=config.num_bins,
                                options=env_options)
@@ -77,7 +81,7 @@ def film(workdir: str, episodes: int = 1, seed: int = 12345, out: Optional[str] 
   for episode in range(episodes):
     env = make_env(seed + episode)
     networks = builder.make_networks(specs.make_environment_spec(env))
-    params = TrainingState(*checkpoint["learner"]).params
+    params = checkpoint.learner.params
     actor = builder.make_actor(networks, _FixedParameters(params), seed + episode,
                                evaluation=True, update_period=1, asynchronous=False)
     recorder = video.FrameRecorder()
