@@ -231,13 +231,17 @@ def check_flag_value(name: str, value: Any) -> None:
 
 def agent_config(task: str, flags: Mapping[str, Any], seed: int = 0, steps: int = 1):
   """The DecQNConfig decqn-train would build for these flags (suite defaults for flags not given)."""
-  from decqn_acme.agents.decqn.config import DecQNConfig, suite_defaults  # pylint: disable=g-import-not-at-top
+  from decqn_acme import defaults  # pylint: disable=g-import-not-at-top
+  from decqn_acme.agents.decqn.config import DecQNConfig  # pylint: disable=g-import-not-at-top
+  from decqn_acme.environments import EnvironmentOptions  # pylint: disable=g-import-not-at-top
   fields = {f.name for f in dataclasses.fields(DecQNConfig)}
   values = {k: v for k, v in flags.items() if k in fields}
+  explicit = set(values)
   values.update(env=task, seed=seed, num_steps=steps)
-  for name, value in suite_defaults(task, values.get("obs", "state")).items():
-    values.setdefault(name, value)
-  return DecQNConfig(**values)
+  options = EnvironmentOptions.create(obs=values.get("obs", "state"), variant=flags.get("variant"), k=flags.get("k"),
+                                      reward_space=flags.get("reward_space"),
+                                      max_episode_steps=flags.get("max_episode_steps"))
+  return defaults.resolve(values, explicit, options)
 
 
 def shrink(steps: int, steps_scale: Optional[float] = None, max_steps: Optional[int] = None,

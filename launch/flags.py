@@ -9,7 +9,8 @@ from typing import Any, Dict, Tuple
 
 from absl import flags
 
-from decqn_acme.agents.decqn.config import DecQNConfig, suite_defaults
+from decqn_acme import defaults
+from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.environments import EnvironmentOptions
 
 _HELP = {
@@ -22,7 +23,11 @@ _HELP = {
     "aggregation": "mean (DecQN) | sum (HGQN) | none (BDQ-style).",
     "eval_every": "Actor steps between greedy evaluations.",
     "eval_episodes": "Greedy episodes per evaluation.",
-    "epsilon": "Per-dimension exploration probability.",
+    "epsilon": "Exploration epsilon (paper: 0.1; matrix games 0.5); --exploration says how it is applied.",
+    "exploration": "authors (the authors' code: per-dimension random rate (eps/D)/(1-eps+eps/D); joint "
+                   "epsilon-greedy for --algorithm=dqn) | per_dimension (each dimension random with prob. eps).",
+    "double_q": "Two critics, each selecting its own next action, evaluated on the target critics' average; "
+                "--nodouble_q = the paper's ablation as the authors ran it: one critic.",
     "samples_per_insert": "Replay samples per inserted transition (32 at batch 256 = one SGD step per 8 env steps).",
     "variable_update_period": "Actor steps between parameter pulls from the learner.",
 }
@@ -80,19 +85,21 @@ class RunOptions:
     return d
 
 
+def _env_options(obs: str) -> EnvironmentOptions:
+  return EnvironmentOptions.create(obs=obs, obs_noise=FLAGS.obs_noise, reward_noise=FLAGS.reward_noise,
+                                   variant=FLAGS.variant, k=FLAGS.k, reward_space=FLAGS.reward_space,
+                                   max_episode_steps=FLAGS.max_episode_steps)
+
+
 def config_from_flags() -> DecQNConfig:
   values = {f.name: FLAGS[f.name].value for f in _CONFIG_FIELDS}
-  for name, value in suite_defaults(values["env"], values["obs"]).items():
-    if not FLAGS[name].present:
-      values[name] = value
-  return DecQNConfig(**values)
+  explicit = {f.name for f in _CONFIG_FIELDS if FLAGS[f.name].present}
+  return defaults.resolve(values, explicit, _env_options(values["obs"]))
 
 
 def run_options_from_flags(config: DecQNConfig) -> RunOptions:
   workdir = FLAGS.workdir or os.path.join("runs", config.env.replace(":", "_"), f"seed{config.seed}")
-  env_options = EnvironmentOptions.create(obs=config.obs, obs_noise=FLAGS.obs_noise, reward_noise=FLAGS.reward_noise,
-                                          variant=FLAGS.variant, k=FLAGS.k, reward_space=FLAGS.reward_space,
-                                          max_episode_steps=FLAGS.max_episode_steps)
+  env_options = _env_options(config.obs)
   return RunOptions(workdir=os.path.abspath(workdir), launch=FLAGS.launch, num_actors=FLAGS.num_actors, env_options=env_options,
                     checkpoint_every_seconds=FLAGS.checkpoint_every_seconds,
                     progress_every_seconds=FLAGS.progress_every_seconds,

@@ -3,7 +3,9 @@ import dataclasses
 
 import pytest
 
-from decqn_acme.agents.decqn.config import DecQNConfig, suite_defaults
+from decqn_acme import defaults
+from decqn_acme.agents.decqn.config import DecQNConfig
+from decqn_acme.defaults import suite_defaults
 from decqn_acme.errors import ConfigError
 
 
@@ -13,7 +15,8 @@ def test_defaults_equal_paper_table():
   assert c.batch_size == 256
   assert c.n_step == 3
   assert c.discount == 0.99
-  assert c.hidden_size == 500
+  assert c.hidden_size == 512  # the authors' code (the paper's table says 500; README fidelity table)
+  assert c.exploration == "authors"
   assert c.max_gradient_norm == 40.0
   assert c.target_update_period == 100
   assert c.importance_sampling_exponent == 0.2
@@ -33,6 +36,52 @@ def test_suite_defaults_for_pixels_and_matrix_games():
   assert suite_defaults("dmc:walker_walk", "state") == {}
   assert suite_defaults("dmc:walker_walk", "pixels") == {"num_bins": 2, "hidden_size": 1024}
   assert suite_defaults("matrix:climbing", "state") == {"n_step": 1, "epsilon": 0.5}
+
+
+def test_suite_bins_follow_the_papers_task_table():
+  """dim(A) of the paper's table = bins ** agents: two-step 4 = 2 x 2, penalty and climbing 9 = 3 x 3."""
+  from experiments import spec  # pylint: disable=g-import-not-at-top
+  paper_joint_actions = {"matrix:two_step": 4, "matrix:penalty": 9, "matrix:climbing": 9}
+  for env, joint in paper_joint_actions.items():
+    bins = defaults.resolve({"env": env}, set()).num_bins
+    assert bins ** 2 == joint, (env, bins)
+  assert defaults.resolve({"env": "matrix:two_step", "num_bins": 3}, {"num_bins"}).num_bins == 3  # explicit wins
+  for env in spec.STATE_STEPS:
+    assert defaults.resolve({"env": env}, set()).num_bins == 3
+  for env in spec.PIXEL_STEPS:
+    assert defaults.resolve({"env": env, "obs": "pixels"}, {"obs"}).num_bins == 2
+  for env in spec.METAWORLD_STEPS:
+    assert defaults.resolve({"env": env}, set()).num_bins == 3
+
+
+def test_nodouble_q_means_one_critic():
+  assert defaults.resolve({"double_q": False}, {"double_q"}).num_critics == 1
+  assert defaults.resolve({}, set()).num_critics == 2
+  with pytest.raises(ConfigError, match="single critic"):
+    defaults.resolve({"double_q": False, "num_critics": 2}, {"double_q", "num_critics"}).validate()
+
+
+def test_c51_support_holds_every_return_of_the_task():
+  dmc = defaults.resolve({"head": "c51"}, {"head"})
+  assert (dmc.v_min, dmc.v_max) == pytest.approx((-150.0, 150.0), rel=1e-3)  # [0, 100] returns x 1.5
+  penalty = defaults.resolve({"head": "c51", "env": "matrix:penalty_1kstep"}, {"head"})
+  assert penalty.v_max > 100 * 99 and penalty.v_min < -100 * 99  # k = -100 per step over 1000 steps
+  two_step = defaults.resolve({"head": "c51", "env": "matrix:two_step"}, {"head"})
+  assert 8 <= two_step.v_max <= 30  # 8 over a 2-step episode, x 1.5
+  metaworld = defaults.resolve({"head": "c51", "env": "metaworld:door-open-v3"}, {"head"})
+  assert metaworld.v_max > 990
+  user = defaults.resolve({"head": "c51", "v_min": -5.0, "v_max": 5.0}, {"head", "v_min", "v_max"})
+  assert (user.v_min, user.v_max) == (-5.0, 5.0)
+  with pytest.raises(ConfigError, match="v_min"):
+    defaults.resolve({"head": "c51", "env": "gym:HalfCheetah-v5"}, {"head"})
+
+
+def test_optimistic_with_c51_is_refused():
+  assert "--optimistic" in _error(optimistic=True, head="c51")
+
+
+def test_exploration_values_are_checked():
+  assert "--exploration" in _error(exploration="boltzmann")
 
 
 def _error(**overrides) -> str:

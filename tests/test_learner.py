@@ -142,10 +142,12 @@ def test_learner_reduces_td_error_on_a_fixed_batch():
     learner = s.make_learner()
     initial = learner.state
     before = _mean_abs_td(s, initial, batch)
-    for _ in range(60):
+    learner.step()
+    first_copy = learner.state.target_params  # the hard copy after learner step 1 (the authors' timing)
+    for _ in range(59):
       learner.step()
     learner.flush()
-    assert _tree_equal(learner.state.target_params, initial.target_params)
+    assert _tree_equal(learner.state.target_params, first_copy)
     after = _mean_abs_td(s, learner.state, batch)
     assert after < 0.7 * before, (before, after)
     assert np.isfinite(learner.last_metrics["loss"])
@@ -162,7 +164,8 @@ def test_target_params_are_a_periodic_hard_copy(setup):
     learner.step()
     state = learner.state
     assert int(state.steps) == step
-    if step % period == 0:
+    if (step - 1) % period == 0:  # steps 1, 1 + period, ...: the authors copy when num_steps % period == 0
+      # before incrementing their counter
       assert _tree_equal(state.target_params, state.params), f"target != online right after step {step}"
       assert not _tree_equal(state.target_params, last_copy)
       last_copy = state.params

@@ -45,21 +45,23 @@ Q_TM1 = np.array([
     ],
 ], np.float32)
 
-# Online critics at s_{t+n}: their average selects the next bin per dimension (double Q).
+# Online critics at s_{t+n}: each critic selects its OWN next bin per dimension (the authors' q1/q2_t_selector).
+# The two critics disagree on sample 0: critic 0 picks bins (1, 2), critic 1 picks bins (0, 0). (Their average,
+# dim0 (1, 1.75, 0) and dim1 (1, 0, 2), would pick (1, 2) for both: what a shared argmax computes.)
 Q_ONLINE_T = np.array([
     [
         [[1, 3, 0], [0, 0, 4]],
         [[7, 0, 0], [0, 7, 0]],
     ],
     [
-        [[1, 1, 0], [2, 0, 0]],  # sample 0 average: dim0 (1, 2, 0) -> bin 1; dim1 (1, 0, 2) -> bin 2
+        [[1, 0.5, 0], [2, 0, 0]],
         [[7, 0, 0], [0, 7, 0]],
     ],
 ], np.float32)
 
 # Target critics at s_{t+n}: their average evaluates. Sample 0 average: dim0 (8, 4, 0), dim1 (0, 8, 6).
-#   double Q (online bins 1, 2): values (4, 6)  -> mean 5, sum 10
-#   no double Q (target's own argmax bins 0, 1): values (8, 8) -> mean 8
+#   critic 0 (bins 1, 2): values (4, 6) -> mean 5, sum 10
+#   critic 1 (bins 0, 0): values (8, 0) -> mean 4, sum 8
 Q_TARGET_T = np.array([
     [
         [[8, 2, 0], [0, 10, 4]],
@@ -72,44 +74,45 @@ Q_TARGET_T = np.array([
 ], np.float32)
 
 
-def _td(aggregation="mean", double_q=True, **kw):
+def _td(aggregation="mean", **kw):
   args = dict(q_tm1=Q_TM1, q_online_t=Q_ONLINE_T, q_target_t=Q_TARGET_T, action=ACTION, reward=REWARD,
               bootstrap_discount=BOOTSTRAP)
   args.update(kw)
   args = {k: jnp.asarray(v) for k, v in args.items()}
-  return losses.scalar_td_errors(aggregation=aggregation, double_q=double_q, **args)
+  return losses.scalar_td_errors(aggregation=aggregation, **args)
 
 
 def test_scalar_td_errors_and_loss_hand_example():
   assert BOOTSTRAP[0] == GAMMA ** 3
   td = _td()
-  # y0 = 3 + 0.125 * mean(4, 6) = 3.625; y1 = 2.
-  # critic 0: 3.625 - 3 = 0.625, 2 - 3 = -1;  critic 1: 3.625 - 1.5 = 2.125, 2 - 0 = 2.
-  np.testing.assert_allclose(np.asarray(td), [[[0.625], [-1.0]], [[2.125], [2.0]]], rtol=1e-6)
+  # Critic 0: y0 = 3 + 0.125 * mean(4, 6) = 3.625; critic 1: y0 = 3 + 0.125 * mean(8, 0) = 3.5; y1 = 2.
+  # critic 0: 3.625 - 3 = 0.625, 2 - 3 = -1;  critic 1: 3.5 - 1.5 = 2.0, 2 - 0 = 2.
+  # (A shared argmax of the critics' average would give critic 1 3.625 - 1.5 = 2.125.)
+  np.testing.assert_allclose(np.asarray(td), [[[0.625], [-1.0]], [[2.0], [2.0]]], rtol=1e-6)
 
   loss, priorities = losses.scalar_loss(td, jnp.asarray(WEIGHTS), huber_delta=1.0, optimistic=False)
-  # Huber(delta 1): h(0.625) = 0.5*0.390625 = 0.1953125; h(-1) = 0.5; h(2.125) = 0.5 + 1.125 = 1.625; h(2) = 1.5.
-  # critic 0: (1 * 0.1953125 + 0.5 * 0.5) / 2 = 0.22265625;  critic 1: (1 * 1.625 + 0.5 * 1.5) / 2 = 1.1875.
-  # loss = sum over critics = 1.41015625.
-  np.testing.assert_allclose(float(loss), 1.41015625, rtol=1e-6)
-  # priorities = mean over critics of |td|: (0.625 + 2.125) / 2 = 1.375, (1 + 2) / 2 = 1.5.
-  np.testing.assert_allclose(np.asarray(priorities), [1.375, 1.5], rtol=1e-6)
+  # Huber(delta 1): h(0.625) = 0.5*0.390625 = 0.1953125; h(-1) = 0.5; h(2) = 0.5 + 1 = 1.5.
+  # critic 0: (1 * 0.1953125 + 0.5 * 0.5) / 2 = 0.22265625;  critic 1: (1 * 1.5 + 0.5 * 1.5) / 2 = 1.125.
+  # loss = sum over critics = 1.34765625.
+  np.testing.assert_allclose(float(loss), 1.34765625, rtol=1e-6)
+  # priorities = mean over critics of |td|: (0.625 + 2.0) / 2 = 1.3125, (1 + 2) / 2 = 1.5.
+  np.testing.assert_allclose(np.asarray(priorities), [1.3125, 1.5], rtol=1e-6)
   assert priorities.shape == (2,)
 
 
 def test_huber_delta_is_used():
   loss, _ = losses.scalar_loss(_td(), jnp.asarray(WEIGHTS), huber_delta=3.0, optimistic=False)
-  # delta 3: all |td| <= 3 -> 0.5 td^2: h = 0.1953125, 0.5, 2.2578125, 2.
-  # critic 0: (0.1953125 + 0.25) / 2 = 0.22265625; critic 1: (2.2578125 + 1.0) / 2 = 1.62890625.
-  np.testing.assert_allclose(float(loss), 1.8515625, rtol=1e-6)
+  # delta 3: all |td| <= 3 -> 0.5 td^2: h = 0.1953125, 0.5, 2, 2.
+  # critic 0: (0.1953125 + 0.25) / 2 = 0.22265625; critic 1: (2 + 1.0) / 2 = 1.5.
+  np.testing.assert_allclose(float(loss), 1.72265625, rtol=1e-6)
 
 
-def test_double_q_selects_with_online_critics_and_evaluates_with_target():
-  td_double = _td(double_q=True)
-  td_single = _td(double_q=False)
-  # Without double Q the target critics select their own argmax (bins 0, 1): y0 = 3 + 0.125 * 8 = 4.
-  np.testing.assert_allclose(np.asarray(td_single), [[[1.0], [-1.0]], [[2.5], [2.0]]], rtol=1e-6)
-  assert not np.allclose(td_double, td_single)
+def test_one_critic_selects_online_and_evaluates_with_its_target():
+  """--nodouble_q (the authors' use_double_q=False): one critic, still online-select / target-evaluate."""
+  td = _td(q_tm1=Q_TM1[:1], q_online_t=Q_ONLINE_T[:1], q_target_t=Q_TARGET_T[:1])
+  # Online critic 0 picks bins (1, 2); target critic 0 alone evaluates: dim0 (8, 2, 0) -> 2, dim1 (0, 10, 4) -> 4.
+  # y0 = 3 + 0.125 * mean(2, 4) = 3.375 -> td 0.375; y1 = 2 -> td -1.
+  np.testing.assert_allclose(np.asarray(td), [[[0.375], [-1.0]]], rtol=1e-6)
 
 
 def test_terminal_sample_ignores_next_state():
@@ -117,29 +120,31 @@ def test_terminal_sample_ignores_next_state():
   q_target_t[:, 1] = -1e3  # sample 1 has bootstrap discount 0
   td = _td(q_target_t=q_target_t)
   np.testing.assert_allclose(np.asarray(td)[:, 1, 0], [-1.0, 2.0], rtol=1e-6)
-  np.testing.assert_allclose(np.asarray(td)[:, 0, 0], [0.625, 2.125], rtol=1e-6)
+  np.testing.assert_allclose(np.asarray(td)[:, 0, 0], [0.625, 2.0], rtol=1e-6)
 
 
 def test_aggregation_sum_hand_example():
   td = _td(aggregation="sum")
-  # y0 = 3 + 0.125 * (4 + 6) = 4.25; critic 0: 4.25 - 6 = -1.75, 2 - 6 = -4; critic 1: 4.25 - 3 = 1.25, 2 - 0 = 2.
-  np.testing.assert_allclose(np.asarray(td), [[[-1.75], [-4.0]], [[1.25], [2.0]]], rtol=1e-6)
+  # critic 0: y0 = 3 + 0.125 * (4 + 6) = 4.25 -> 4.25 - 6 = -1.75, 2 - 6 = -4;
+  # critic 1: y0 = 3 + 0.125 * (8 + 0) = 4 -> 4 - 3 = 1, 2 - 0 = 2.
+  np.testing.assert_allclose(np.asarray(td), [[[-1.75], [-4.0]], [[1.0], [2.0]]], rtol=1e-6)
 
 
 def test_aggregation_none_hand_example():
   td = _td(aggregation="none")
-  # Per-dimension targets: y0 = (3 + 0.125*4, 3 + 0.125*6) = (3.5, 3.75); y1 = (2, 2).
+  # Per-dimension targets: critic 0 y0 = (3 + 0.125*4, 3 + 0.125*6) = (3.5, 3.75); critic 1 y0 = (3 + 0.125*8,
+  # 3 + 0.125*0) = (4, 3); y1 = (2, 2).
   # critic 0: s0 (3.5-2, 3.75-4) = (1.5, -0.25), s1 (2-5, 2-1) = (-3, 1)
-  # critic 1: s0 (3.5-1, 3.75-2) = (2.5, 1.75),  s1 (2-2, 2+2) = (0, 4)
-  expected = [[[1.5, -0.25], [-3.0, 1.0]], [[2.5, 1.75], [0.0, 4.0]]]
+  # critic 1: s0 (4-1, 3-2) = (3, 1),            s1 (2-2, 2+2) = (0, 4)
+  expected = [[[1.5, -0.25], [-3.0, 1.0]], [[3.0, 1.0], [0.0, 4.0]]]
   np.testing.assert_allclose(np.asarray(td), expected, rtol=1e-6)
   loss, priorities = losses.scalar_loss(td, jnp.asarray(WEIGHTS), huber_delta=1.0, optimistic=False)
   # Huber averaged over dims: c0 s0 (1.0 + 0.03125)/2 = 0.515625, c0 s1 (2.5 + 0.5)/2 = 1.5,
-  #                           c1 s0 (2.0 + 1.25)/2 = 1.625,      c1 s1 (0 + 3.5)/2 = 1.75.
-  # critic 0: (0.515625 + 0.5*1.5)/2 = 0.6328125; critic 1: (1.625 + 0.5*1.75)/2 = 1.25; total 1.8828125.
-  np.testing.assert_allclose(float(loss), 1.8828125, rtol=1e-6)
-  # priorities: mean |td| over critics and dims: (1.5+0.25+2.5+1.75)/4 = 1.5, (3+1+0+4)/4 = 2.
-  np.testing.assert_allclose(np.asarray(priorities), [1.5, 2.0], rtol=1e-6)
+  #                           c1 s0 (2.5 + 0.5)/2 = 1.5,          c1 s1 (0 + 3.5)/2 = 1.75.
+  # critic 0: (0.515625 + 0.5*1.5)/2 = 0.6328125; critic 1: (1.5 + 0.5*1.75)/2 = 1.1875; total 1.8203125.
+  np.testing.assert_allclose(float(loss), 1.8203125, rtol=1e-6)
+  # priorities: mean |td| over critics and dims: (1.5+0.25+3+1)/4 = 1.4375, (3+1+0+4)/4 = 2.
+  np.testing.assert_allclose(np.asarray(priorities), [1.4375, 2.0], rtol=1e-6)
 
 
 def test_aggregate_helper():
@@ -152,9 +157,10 @@ def test_aggregate_helper():
 def test_optimistic_ignores_negative_td_in_loss_but_not_in_priorities():
   td = _td()
   loss, priorities = losses.scalar_loss(td, jnp.asarray(WEIGHTS), huber_delta=1.0, optimistic=True)
-  # critic 0 sample 1 (td -1) drops out: critic 0: 0.1953125 / 2 = 0.09765625; critic 1: 1.1875; total 1.28515625.
-  np.testing.assert_allclose(float(loss), 1.28515625, rtol=1e-6)
-  np.testing.assert_allclose(np.asarray(priorities), [1.375, 1.5], rtol=1e-6)  # still |td|
+  # critic 0 sample 1 (td -1) drops out: critic 0: 0.1953125 / 2 = 0.09765625; critic 1: 1.125; total 1.22265625.
+  np.testing.assert_allclose(float(loss), 1.22265625, rtol=1e-6)
+  # Priorities keep the unclipped |td| (a sample the optimistic loss ignores can still be surprising).
+  np.testing.assert_allclose(np.asarray(priorities), [1.3125, 1.5], rtol=1e-6)
 
 
 def _loss_of_q_tm1(q_tm1, optimistic):
@@ -210,12 +216,9 @@ def test_c51_projection_and_cross_entropy_hand_example():
   reward = np.array([0.5, -1.0], np.float32)
   discount = np.array([0.5, 0.9], np.float32)
 
-  def ce(double_q):
-    return np.asarray(losses.c51_losses(jnp.asarray(logits_tm1), jnp.asarray(logits_online_t),
-                                        jnp.asarray(logits_target_t), ATOMS, jnp.asarray(action),
-                                        jnp.asarray(reward), jnp.asarray(discount), "mean", double_q))
-
-  out = ce(double_q=True)
+  out = np.asarray(losses.c51_losses(jnp.asarray(logits_tm1), jnp.asarray(logits_online_t),
+                                     jnp.asarray(logits_target_t), ATOMS, jnp.asarray(action),
+                                     jnp.asarray(reward), jnp.asarray(discount), "mean"))
   assert out.shape == (1, 2, 1)
   # Double Q: bootstrap the target's bin-1 distribution p = (0.2, 0.3, 0.5).
   # Sample 0: support 0.5 + 0.5*z = (0, 0.5, 1): 0.2 -> atom 0; 0.3 split 0.15/0.15 onto atoms 0 and 1;
@@ -225,14 +228,6 @@ def test_c51_projection_and_cross_entropy_hand_example():
   #   -1 and 0.9*0.5 = 0.45 on 0. Projected: (0.55, 0.45, 0). Prediction of taken bin 1: (0.5, 0.25, 0.25).
   ce1 = -(0.55 * np.log(0.5) + 0.45 * np.log(0.25))
   np.testing.assert_allclose(out[0, :, 0], [ce0, ce1], rtol=1e-5)
-
-  out_single = ce(double_q=False)
-  # No double Q: the target's own argmax bin 0, p = (0.1, 0.1, 0.8).
-  # Sample 0: (0, 0.1 + 0.05, 0.05 + 0.8) = (0, 0.15, 0.85).
-  # Sample 1: -1.9 -> -1 gets 0.1; -1 gets 0.1; -0.1 splits 0.8 into 0.08 on -1 and 0.72 on 0 -> (0.28, 0.72, 0).
-  ce0_single = -(0.15 * np.log(0.25) + 0.85 * np.log(0.5))
-  ce1_single = -(0.28 * np.log(0.5) + 0.72 * np.log(0.25))
-  np.testing.assert_allclose(out_single[0, :, 0], [ce0_single, ce1_single], rtol=1e-5)
 
 
 def test_c51_bootstraps_from_the_critics_average_distribution():
@@ -247,12 +242,20 @@ def test_c51_bootstraps_from_the_critics_average_distribution():
       np.stack([LOG(0.8, 0.1, 0.1), LOG(0.4, 0.3, 0.3)])[None, None],
   ])
   out = losses.c51_losses(jnp.asarray(logits_tm1), jnp.asarray(np.stack([online, online])), jnp.asarray(target),
-                          ATOMS, jnp.zeros((1, 1), jnp.int32), jnp.array([0.0]), jnp.array([1.0]), "mean", True)
+                          ATOMS, jnp.zeros((1, 1), jnp.int32), jnp.array([0.0]), jnp.array([1.0]), "mean")
   # Online selects bin 1 (E = 0.7 vs 0). Mixture of (0.2, 0.3, 0.5) and (0.4, 0.3, 0.3) = (0.3, 0.3, 0.4);
   # reward 0, discount 1: support unchanged, projection is the identity.
   expected = [-(0.3 * np.log(0.25) + 0.3 * np.log(0.25) + 0.4 * np.log(0.5)),
               -(0.3 * np.log(0.5) + 0.3 * np.log(0.25) + 0.4 * np.log(0.25))]
   np.testing.assert_allclose(np.asarray(out)[:, 0, 0], expected, rtol=1e-5)
+
+  # Critics that disagree: critic 1's online net now prefers bin 0 (E = 0.7 vs 0), so critic 1 bootstraps the
+  # mixture at bin 0, (0.8, 0.1, 0.1), while critic 0 keeps bin 1.
+  online_1 = np.stack([LOG(0.1, 0.1, 0.8), LOG(1, 1, 1)])[None, None]
+  out = losses.c51_losses(jnp.asarray(logits_tm1), jnp.asarray(np.stack([online, online_1])), jnp.asarray(target),
+                          ATOMS, jnp.zeros((1, 1), jnp.int32), jnp.array([0.0]), jnp.array([1.0]), "mean")
+  expected_1 = -(0.8 * np.log(0.5) + 0.1 * np.log(0.25) + 0.1 * np.log(0.25))
+  np.testing.assert_allclose(np.asarray(out)[:, 0, 0], [expected[0], expected_1], rtol=1e-5)
 
 
 def test_c51_decomposes_at_the_logit_level():
@@ -268,7 +271,7 @@ def test_c51_decomposes_at_the_logit_level():
   dim1_t = np.stack([LOG(0.2, 0.3, 0.5) - shift, bad])
   logits_t = np.stack([dim0_t, dim1_t])[None, None]
   out = losses.c51_losses(jnp.asarray(logits_tm1), jnp.asarray(logits_t), jnp.asarray(logits_t), ATOMS,
-                          jnp.array([[0, 1]], jnp.int32), jnp.array([0.5]), jnp.array([0.5]), "mean", True)
+                          jnp.array([[0, 1]], jnp.int32), jnp.array([0.5]), jnp.array([0.5]), "mean")
   assert out.shape == (1, 1, 1)
   # Target: softmax(mean) = (.2, .3, .5) shifted to (0, .5, 1) -> (0, .35, .65) (as in the first example);
   # prediction softmax(mean) = (.25, .25, .5).
@@ -276,8 +279,8 @@ def test_c51_decomposes_at_the_logit_level():
 
   # Without aggregation each dimension is its own categorical TD problem: shape [C, B, dims].
   assert losses.c51_losses(jnp.asarray(logits_tm1), jnp.asarray(logits_t), jnp.asarray(logits_t), ATOMS,
-                           jnp.array([[0, 1]], jnp.int32), jnp.array([0.5]), jnp.array([0.5]), "none",
-                           True).shape == (1, 1, 2)
+                           jnp.array([[0, 1]], jnp.int32), jnp.array([0.5]), jnp.array([0.5]),
+                           "none").shape == (1, 1, 2)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -318,7 +321,8 @@ def test_decqn_loss_end_to_end(overrides):
   assert np.isfinite(float(loss)) and float(loss) > 0
   assert priorities.shape == (6,)
   assert np.all(np.isfinite(np.asarray(priorities))) and np.all(np.asarray(priorities) >= 0)
-  assert set(metrics) >= {"loss", "q_mean", "td_abs_mean", "priority_mean"}
+  assert set(metrics) >= {"loss", "q_mean", "priority_mean"}
+  assert ("cross_entropy_mean" if config.head == "c51" else "td_abs_mean") in metrics
   # Gradient reaches both critics (leading axis of the critic leaves) and, for pixels, the shared encoder.
   for c in range(config.num_critics):
     norm = sum(float(jnp.sum(jnp.square(g[c]))) for g in jax.tree_util.tree_leaves(grads["critics"]))
@@ -327,6 +331,34 @@ def test_decqn_loss_end_to_end(overrides):
     assert sum(float(jnp.sum(jnp.square(g))) for g in jax.tree_util.tree_leaves(grads["encoder"])) > 0
   # The target parameters receive no gradient.
   assert all(float(jnp.abs(g).max()) == 0.0 for g in jax.tree_util.tree_leaves(target_grads))
+
+
+def test_pixels_next_observation_goes_through_the_online_encoder():
+  """The authors (and DrQ-v2) encode o_{t+n} with the ONLINE encoder, then apply the target critics: the target
+  encoder's parameters never enter the loss, and the online encoder gets gradient only through o_t."""
+  config = DecQNConfig(obs="pixels", num_bins=2, hidden_size=16, conv_channels=4, bottleneck_size=8).validate()
+  obs_shape = (84, 84, 3)
+  networks = make_networks(config, obs_shape, num_dims=2)
+  params = networks.init(jax.random.PRNGKey(0))
+  target_params = networks.init(jax.random.PRNGKey(1))
+  other_encoder = dict(target_params, encoder=networks.init(jax.random.PRNGKey(5))["encoder"])
+  batch = _random_batch(np.random.default_rng(3), 4, obs_shape, 2, 2, pixels=True)
+  loss = lambda tp: float(losses.decqn_loss(networks, config, params, tp, batch, jax.random.PRNGKey(2))[0])
+  assert loss(target_params) == loss(other_encoder)
+  other_critics = dict(target_params, critics=networks.init(jax.random.PRNGKey(6))["critics"])
+  assert loss(target_params) != loss(other_critics)
+
+
+def test_pixel_critic_is_a_plain_mlp_and_state_critic_the_residual_torso():
+  """Authors: pixels -> MLP([1024, 1024, out]) with ReLU, no LayerNorm; state -> one residual LayerNorm block."""
+  pixel = make_networks(DecQNConfig(obs="pixels", num_bins=2, hidden_size=16, conv_channels=4, bottleneck_size=8),
+                        (84, 84, 3), num_dims=2).init(jax.random.PRNGKey(0))
+  state = make_networks(DecQNConfig(hidden_size=16), (5,), num_dims=2).init(jax.random.PRNGKey(0))
+  assert not any("layer_norm" in name for name in pixel["critics"])
+  assert sum(name.startswith("mlp/") or "/linear" in name for name in pixel["critics"]) == 2
+  assert any("layer_norm" in name for name in state["critics"])
+  # SAME padding, as Sonnet's Conv2D: 84 -> 42 after the stride-2 layer, 42 x 42 x channels into the bottleneck.
+  assert pixel["encoder"]["linear"]["w"].shape == (42 * 42 * 4, 8)
 
 
 def test_decqn_loss_importance_weights_scale_the_loss():
@@ -400,7 +432,8 @@ def test_effective_bootstrap_is_gamma_to_the_n():
   def apply(params, obs):
     return jnp.broadcast_to(obs[None, :, :1, None], (2, obs.shape[0], 2, 3))
 
-  networks = DecQNNetworks(init=lambda key: {}, apply=apply, layout=ActionLayout(2, 3), atoms=None, pixels=False)
+  networks = DecQNNetworks(init=lambda key: {}, apply=apply, encode=lambda params, obs: obs,
+                           critics=apply, layout=ActionLayout(2, 3), atoms=None, pixels=False)
   batch = losses.Batch(observation=tr.observation[index:index + 1], action=tr.action[index:index + 1],
                        reward=tr.reward[index:index + 1], discount=tr.discount[index:index + 1],
                        next_observation=tr.next_observation[index:index + 1], weights=np.ones(1, np.float32))

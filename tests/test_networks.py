@@ -70,14 +70,14 @@ def test_decoupled_argmax_equals_joint_argmax_of_mean(num_dims, num_bins):
   params = networks.init(jax.random.PRNGKey(3))
   obs = jax.random.normal(jax.random.PRNGKey(4), (8, 6))
   q = np.asarray(networks.apply(params, obs))  # [C, B, dims, bins]
-  decoupled = np.asarray(losses.decoupled_argmax(jnp.asarray(q), jnp.asarray(q), True))  # [B, dims]
+  decoupled = np.asarray(losses.next_bins_per_critic(jnp.asarray(q)))  # [C, B, dims]
   greedy = np.asarray(greedy_action(networks, params, obs))  # argmax of the max over critics
   joint_actions = list(itertools.product(range(num_bins), repeat=num_dims))
   dims = np.arange(num_dims)
   for b in range(obs.shape[0]):
-    mean_q = q.mean(axis=0)[b]  # critics' average [dims, bins]
-    joint_values = [mean_q[dims, list(a)].mean() for a in joint_actions]
-    assert tuple(decoupled[b]) == joint_actions[int(np.argmax(joint_values))]
+    for c in range(q.shape[0]):  # each critic's per-dimension argmax is its joint argmax of the mean
+      joint_values = [q[c, b][dims, list(a)].mean() for a in joint_actions]
+      assert tuple(decoupled[c, b]) == joint_actions[int(np.argmax(joint_values))]
     max_q = q.max(axis=0)[b]
     joint_values = [max_q[dims, list(a)].mean() for a in joint_actions]
     assert tuple(greedy[b]) == joint_actions[int(np.argmax(joint_values))]
@@ -131,7 +131,8 @@ def test_pixel_network_output_shape_and_shared_encoder():
   # One encoder shared by both critics: no critic axis on its leaves; critics take the 8-d bottleneck.
   conv_w = [leaf for leaf in jax.tree_util.tree_leaves(params["encoder"]) if leaf.ndim == 4]
   assert len(conv_w) == 4 and conv_w[0].shape == (3, 3, 9, 4)
-  assert params["critics"]["linear"]["w"].shape == (2, 8, 16)
+  first = [leaf for leaf in jax.tree_util.tree_leaves(params["critics"]) if leaf.ndim == 3 and leaf.shape[1] == 8]
+  assert len(first) == 1 and first[0].shape == (2, 8, 16)
 
 
 def _index_images(batch, height, width):

@@ -99,6 +99,17 @@ def make_environment(name: str, seed: int, num_bins: int,
   return wrappers.DiscretizeActionWrapper(env, num_bins)
 
 
+def reward_scale(name: str, options: Optional[EnvironmentOptions] = None) -> Optional[Tuple[float, int]]:
+  """(max |reward| per step, episode steps) of a task, or None where the suite cannot bound its rewards.
+
+  Suites say it with `reward_scale(task, **extra)`; agents use it to size value supports (a C51 head).
+  """
+  options = options or EnvironmentOptions()
+  suite, task = split_name(name)
+  scale = getattr(_suite_module(suite), "reward_scale", None)
+  return None if scale is None else scale(task, **dict(options.extra))
+
+
 def make_observers(name: str) -> list:
   """Acme EnvLoopObservers adding suite-specific episode metrics (MetaWorld: 'success')."""
   suite, _ = split_name(name)

@@ -27,6 +27,12 @@ def split_task(name: str) -> Tuple[str, str]:
   return matches[0]
 
 
+def reward_scale(task: str, **unused) -> Tuple[float, int]:
+  """Every Control Suite reward is in [0, 1] and every episode is 1000 steps."""
+  del task, unused
+  return 1.0, 1000
+
+
 def make(task: str, seed: int, obs: str = "state", **unused) -> dm_env.Environment:
   from dm_control import suite  # pylint: disable=g-import-not-at-top
   check_unused_options("dmc", unused)

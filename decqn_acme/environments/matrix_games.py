@@ -230,6 +230,18 @@ def _merge(what: str, from_name: Optional[str], from_option: Optional[str], task
   return from_option if from_option is not None else from_name
 
 
+def reward_scale(task: str, variant: Optional[str] = None, k: Optional[float] = None,
+                 reward_space: Optional[str] = None, **unused) -> Tuple[float, int]:
+  """Largest |payoff| and episode length: two-step 8 over 2 steps, 1-step games 1 step, 1K-step games 1000."""
+  del reward_space, unused
+  game, name_variant, _ = _parse_task(task)
+  if game == "two_step":
+    return float(max(TWO_STEP_2A.max(), TWO_STEP_2B.max())), 2
+  payoff = penalty_matrix(DEFAULT_K if k is None else float(k)) if game == "penalty" else CLIMBING
+  steps = EPISODE_STEPS_1K if (variant or name_variant) == "1kstep" else 1
+  return float(np.abs(payoff).max()), steps
+
+
 def make(task: str, seed: int, obs: str = "state", variant: Optional[str] = None, k: Optional[float] = None,
          reward_space: Optional[str] = None, **unused) -> dm_env.Environment:
   """Builds a matrix game; see the module docstring for `variant`, `k` (penalty only) and `reward_space`."""

@@ -75,6 +75,12 @@ class SuccessObserver(observers.EnvLoopObserver):
     return {"success": self._success}
 
 
+def reward_scale(task: str, max_episode_steps: Optional[int] = None, **unused) -> Tuple[float, int]:
+  """MetaWorld v2/v3 rewards are in [0, 10]; episodes are 500 steps unless shortened."""
+  del task, unused
+  return 10.0, int(max_episode_steps or 500)
+
+
 def make(task: str, seed: int, obs: str = "state", max_episode_steps: Optional[int] = None,
          **unused) -> MetaWorldEnvironment:
   """`max_episode_steps` shortens episodes below MetaWorld's 500 (None = 500; more is not possible)."""

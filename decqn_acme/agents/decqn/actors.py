@@ -1,4 +1,14 @@
-"""Epsilon-greedy decoupled actor: per-dimension argmax of the max over critics, per-dimension exploration."""
+"""Epsilon-greedy decoupled actor: per-dimension argmax of the max over critics, then exploration.
+
+Exploration follows the authors' code by default (`exploration="authors"`): their `epsilon_greedy` gives each
+dimension the probabilities eps / (bins * dims) + (1 - eps) * greedy and samples a Categorical, which renormalises
+them, so each dimension independently takes a uniformly random bin with probability
+    eps' = (eps / dims) / (1 - eps + eps / dims)
+(0.018 on 6 dims at eps 0.1, 1/3 on 2 dims at eps 0.5), and the joint-action DQN baseline is ordinary
+epsilon-greedy over its bins ** dims actions. `exploration="per_dimension"` reads the paper's text literally: each
+dimension random with probability eps (DecQN and DQN alike). Sampling is numpy, not rlax/distrax: a batch-1
+policy pays JAX dispatch per call, and these are a few random draws.
+"""
 import concurrent.futures
 from typing import Optional
 
@@ -46,25 +56,62 @@ class ParameterClient:
       self._future = self._executor.submit(self._fetch)
 
 
+def exploration_rate(epsilon: float, num_dims: int, exploration: str, joint: bool = False) -> float:
+  """Probability that one dimension (joint=True: the whole joint action) is replaced by a uniform random choice."""
+  if exploration == "per_dimension" or joint:
+    return float(epsilon)
+  if exploration != "authors":
+    raise ValueError(f"unknown exploration {exploration!r}")
+  share = epsilon / num_dims
+  return float(share / (1.0 - epsilon + share)) if epsilon < 1.0 else 1.0
+
+
+def exploration_summary(epsilon: float, num_dims: int, num_bins: int, exploration: str, joint: bool) -> dict:
+  """The behaviour policy's rates for config.json: how often a dimension is random, and fully greedy steps."""
+  joint_mode = joint and exploration == "authors"
+  rate = exploration_rate(epsilon, num_dims, exploration, joint_mode)
+  random_not_greedy = (num_bins - 1) / num_bins  # a uniform draw may pick the greedy bin anyway
+  if joint_mode:
+    per_dim = rate  # every dimension is redrawn together
+    greedy_step = 1.0 - rate * (1.0 - 1.0 / num_bins ** num_dims)
+  else:
+    per_dim = rate
+    greedy_step = (1.0 - rate * random_not_greedy) ** num_dims
+  return {"epsilon": epsilon, "exploration": exploration, "joint": joint_mode,
+          "per_dimension_random_rate": per_dim, "per_dimension_non_greedy_rate": per_dim * random_not_greedy,
+          "fully_greedy_step_probability": greedy_step}
+
+
 class DecQNActor(core.Actor):
-  """Acts epsilon-greedily per dimension; with an adder, feeds n-step transitions to replay."""
+  """Acts epsilon-greedily (see the module docstring); with an adder, feeds n-step transitions to replay."""
 
   def __init__(self, networks: DecQNNetworks, parameters: ParameterClient, epsilon: float, seed: int,
-               adder: Optional[adders.Adder] = None):
+               adder: Optional[adders.Adder] = None, exploration: str = "authors"):
     self._parameters = parameters
-    self._epsilon = epsilon
     self._adder = adder
     self._rng = np.random.default_rng(seed)
     self._num_dims = networks.layout.num_dims
     self._num_bins = networks.layout.num_bins
+    # Joint epsilon-greedy for the joint-action DQN baseline under the authors' semantics.
+    self._joint = networks.layout.joint and exploration == "authors"
+    self._rate = exploration_rate(epsilon, self._num_dims, exploration, self._joint)
     self._greedy = jax.jit(lambda params, obs: greedy_action(networks, params, obs[None])[0])
+
+  @property
+  def random_rate(self) -> float:
+    return self._rate
 
   def select_action(self, observation) -> np.ndarray:
     action = np.asarray(self._greedy(self._parameters.params, observation), dtype=np.int32)
-    if self._epsilon > 0:
-      explore = self._rng.random(self._num_dims) < self._epsilon
-      if explore.any():
-        action = np.where(explore, self._rng.integers(0, self._num_bins, self._num_dims), action).astype(np.int32)
+    if self._rate <= 0:
+      return action
+    if self._joint:
+      if self._rng.random() < self._rate:
+        action = self._rng.integers(0, self._num_bins, self._num_dims).astype(np.int32)
+      return action
+    explore = self._rng.random(self._num_dims) < self._rate
+    if explore.any():
+      action = np.where(explore, self._rng.integers(0, self._num_bins, self._num_dims), action).astype(np.int32)
     return action
 
   def observe_first(self, timestep: dm_env.TimeStep) -> None:

@@ -74,4 +74,5 @@ class DecQNBuilder:
     period = update_period or self.config.variable_update_period
     parameters = ParameterClient(variable_source, period, asynchronous=asynchronous)
     epsilon = 0.0 if evaluation else self.config.epsilon
-    return DecQNActor(networks, parameters, epsilon=epsilon, seed=seed, adder=adder)
+    return DecQNActor(networks, parameters, epsilon=epsilon, seed=seed, adder=adder,
+                      exploration=self.config.exploration)

@@ -9,6 +9,7 @@ from typing import Any, Dict, Optional
 from decqn_acme.errors import ConfigError
 
 HEADS = ("scalar", "c51")
+EXPLORATIONS = ("authors", "per_dimension")
 ALGORITHMS = ("decqn", "dqn")
 AGGREGATIONS = ("mean", "sum", "none")
 OBSERVATIONS = ("state", "pixels")
@@ -27,8 +28,9 @@ class DecQNConfig:
   # Action discretization (3 = bang-off-bang for state; 2 = bang-bang for pixels).
   num_bins: int = 3
 
-  # Network.
-  hidden_size: int = 500
+  # Network. The authors' code uses 512 hidden units for state (the paper's table says 500): see the README's
+  # fidelity table.
+  hidden_size: int = 512
   num_critics: int = 2
   head: str = "scalar"
   num_atoms: int = 51
@@ -41,7 +43,7 @@ class DecQNConfig:
   # Algorithm variants.
   algorithm: str = "decqn"  # "dqn" enumerates num_bins ** num_dims joint actions
   aggregation: str = "mean"  # "sum" = HGQN-style, "none" = BDQ-style independent per-dimension learning
-  double_q: bool = True
+  double_q: bool = True  # False = the paper's ablation as the authors ran it: ONE critic (see losses.py)
   prioritized: bool = True
   optimistic: bool = False  # only-increase updates (Lauer & Riedmiller), for the matrix games
 
@@ -66,7 +68,11 @@ class DecQNConfig:
   dataset_parallel_calls: int = 2  # Reverb sampling workers of the learner's dataset
 
   # Acting and evaluation.
-  epsilon: float = 0.1  # per-dimension probability of a uniformly random bin
+  epsilon: float = 0.1
+  # How epsilon becomes a behaviour policy (actors.exploration_rate): "authors" = the authors' code, whose
+  # renormalised per-dimension distribution takes a random bin with probability (eps/D) / (1 - eps + eps/D);
+  # "per_dimension" = the paper's text read literally, each dimension random with probability eps.
+  exploration: str = "authors"
   eval_every: int = 10_000
   eval_episodes: int = 10
   variable_update_period: int = 100  # actor steps between parameter pulls (distributed actors)
@@ -91,6 +97,13 @@ class DecQNConfig:
     _one_of("algorithm", self.algorithm, ALGORITHMS)
     _one_of("aggregation", self.aggregation, AGGREGATIONS)
     _one_of("obs", self.obs, OBSERVATIONS)
+    _one_of("exploration", self.exploration, EXPLORATIONS)
+    if self.optimistic and self.head == "c51":
+      raise ConfigError("--optimistic is defined for the scalar head only (it clips the TD error at 0); the C51 "
+                        "head has no TD error to clip: use --head=scalar or drop --optimistic")
+    if not self.double_q and self.num_critics != 1:
+      raise ConfigError(f"--nodouble_q is the paper's ablation as the authors ran it, a single critic; it cannot be "
+                        f"combined with --num_critics={self.num_critics} (drop --num_critics)")
     if self.num_bins < 2:
       raise ConfigError(f"--num_bins={self.num_bins}: need at least 2 bins per dimension (2 = bang-bang, 3 = bang-off-bang)")
     for name in ("num_steps", "hidden_size", "num_critics", "batch_size", "n_step", "target_update_period",
@@ -141,13 +154,3 @@ class DecQNConfig:
 def _one_of(name: str, value: str, allowed) -> None:
   if value not in allowed:
     raise ConfigError(f"--{name}={value!r} is not supported; allowed: {', '.join(allowed)}")
-
-
-def suite_defaults(env: str, obs: str) -> Dict[str, Any]:
-  """Paper defaults that differ by setting; they apply only where the user did not set the flag."""
-  defaults: Dict[str, Any] = {}
-  if obs == "pixels":
-    defaults.update(num_bins=2, hidden_size=1024)
-  if env.startswith("matrix:"):
-    defaults.update(n_step=1, epsilon=0.5)
-  return defaults

@@ -35,8 +35,14 @@ class NonFiniteLossError(RuntimeError):
 
 
 def make_optimizer(config: DecQNConfig) -> optax.GradientTransformation:
-  return optax.chain(optax.clip_by_global_norm(config.max_gradient_norm),
-                     optax.adam(config.learning_rate, eps=config.adam_eps))
+  """Adam after global-norm clipping, for the critics and the (pixel) encoder separately.
+
+  The authors' code keeps one Adam and one clip per part (critics; encoder), so a large encoder gradient never
+  shrinks the critics' step; Adam is per-parameter, so only the clipping differs from one global transform.
+  """
+  part = lambda: optax.chain(optax.clip_by_global_norm(config.max_gradient_norm),
+                             optax.adam(config.learning_rate, eps=config.adam_eps))
+  return optax.multi_transform({"encoder": part(), "critics": part()}, {"encoder": "encoder", "critics": "critics"})
 
 
 def init_training_state(networks: DecQNNetworks, config: DecQNConfig, key: jax.Array) -> TrainingState:
@@ -59,8 +65,10 @@ def make_sgd_step(networks: DecQNNetworks, config: DecQNConfig):
     grads, (priorities, metrics) = jax.grad(loss_fn, has_aux=True)(state.params, state.target_params, batch, key)
     updates, opt_state = optimizer.update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
+    # Hard copy after learner steps 1, 1 + period, 1 + 2 * period, ... (the authors' `num_steps % period == 0`
+    # test runs before their step counter is incremented).
+    target_params = optax.periodic_update(params, state.target_params, state.steps, config.target_update_period)
     steps = state.steps + 1
-    target_params = optax.periodic_update(params, state.target_params, steps, config.target_update_period)
     metrics["grad_norm"] = optax.global_norm(grads)
     return TrainingState(params, target_params, opt_state, steps, rng), priorities, metrics
 

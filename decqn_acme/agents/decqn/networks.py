@@ -3,6 +3,11 @@
 The critics are one Haiku network vmapped over a stacked leading parameter axis, so two critics cost one
 batched matmul per layer rather than two Python-level calls. Pixel observations go through one DrQ-v2 encoder
 shared by both critics (trained by the critic loss).
+
+As in the authors' code: state critics are Acme's LayerNormAndResidualMLP (one block) + elu + a linear output,
+initialised with Acme's `uniform_initializer` (variance scaling 0.333, fan_out, uniform); pixel critics are a
+plain ReLU MLP [hidden, hidden] + output on the encoder's bottleneck (Sonnet's default initialiser, which is
+Haiku's); the encoder's convolutions pad SAME (Sonnet's default).
 """
 import dataclasses
 from typing import Any, Callable, Optional, Tuple
@@ -56,27 +61,41 @@ class DecQNNetworks:
   """Pure functions of parameters; no state, no launch knowledge."""
   init: Callable[[jax.Array], Params]
   apply: Callable[[Params, jnp.ndarray], jnp.ndarray]  # obs [B, ...] -> [critics, B, out_dims, out_bins(, atoms)]
+  encode: Callable[[Params, jnp.ndarray], jnp.ndarray]  # obs [B, ...] -> features [B, F] (params["encoder"])
+  critics: Callable[[Params, jnp.ndarray], jnp.ndarray]  # features -> outputs (params["critics"])
   layout: ActionLayout
   atoms: Optional[jnp.ndarray]  # [num_atoms] support of the C51 head; None for the scalar head
   pixels: bool
 
 
+# Acme's `uniform_initializer` (acme.tf.networks), which the authors' critics and bottleneck use.
+UNIFORM_INIT = hk.initializers.VarianceScaling(0.333, "fan_out", "uniform")
+
+
 def residual_torso(x: jnp.ndarray, hidden_size: int) -> jnp.ndarray:
   """Linear -> LayerNorm(x + MLP[hidden, relu, hidden](x)) -> elu (one residual block, as in the paper)."""
-  x = hk.Linear(hidden_size)(x)
-  y = hk.nets.MLP([hidden_size, hidden_size], activation=jax.nn.relu)(x)
+  x = hk.Linear(hidden_size, w_init=UNIFORM_INIT)(x)
+  y = hk.nets.MLP([hidden_size, hidden_size], activation=jax.nn.relu, w_init=UNIFORM_INIT)(x)
   x = hk.LayerNorm(axis=-1, create_scale=True, create_offset=True)(x + y)
   return jax.nn.elu(x)
 
 
+def plain_torso(x: jnp.ndarray, hidden_size: int) -> jnp.ndarray:
+  """ReLU MLP [hidden, hidden] (the paper's 'two fully-connected layers' after the pixel encoder)."""
+  return hk.nets.MLP([hidden_size, hidden_size], activation=jax.nn.relu, activate_final=True)(x)
+
+
 def drq_encoder(pixels: jnp.ndarray, channels: int, bottleneck_size: int) -> jnp.ndarray:
-  """DrQ-v2 conv stack (first stride 2) -> Linear + LayerNorm + tanh bottleneck. pixels: uint8 [B, H, W, C]."""
+  """DrQ-v2 conv stack (first stride 2) -> Linear + LayerNorm + tanh bottleneck. pixels: uint8 [B, H, W, C].
+
+  SAME padding as the authors' Sonnet encoder (DrQ-v2's PyTorch original pads nothing): 84 -> 42 x 42 x 32.
+  """
   x = pixels.astype(jnp.float32) / 255.0 - 0.5
-  x = jax.nn.relu(hk.Conv2D(channels, 3, stride=2, padding="VALID")(x))
+  x = jax.nn.relu(hk.Conv2D(channels, 3, stride=2, padding="SAME")(x))
   for _ in range(3):
-    x = jax.nn.relu(hk.Conv2D(channels, 3, stride=1, padding="VALID")(x))
+    x = jax.nn.relu(hk.Conv2D(channels, 3, stride=1, padding="SAME")(x))
   x = hk.Flatten()(x)
-  x = hk.Linear(bottleneck_size)(x)
+  x = hk.Linear(bottleneck_size, w_init=UNIFORM_INIT)(x)
   x = hk.LayerNorm(axis=-1, create_scale=True, create_offset=True)(x)
   return jnp.tanh(x)
 
@@ -88,8 +107,12 @@ def make_networks(config: DecQNConfig, observation_shape: Tuple[int, ...], num_d
   out_shape = (layout.out_dims, layout.out_bins) + ((num_atoms,) if config.head == "c51" else ())
 
   def critic_fn(features: jnp.ndarray) -> jnp.ndarray:
-    x = residual_torso(features, config.hidden_size)
-    out = hk.Linear(int(np.prod(out_shape)), name="utilities")(x)
+    if pixels:
+      x = plain_torso(features, config.hidden_size)
+      out = hk.Linear(int(np.prod(out_shape)), name="utilities")(x)
+    else:
+      x = residual_torso(features, config.hidden_size)
+      out = hk.Linear(int(np.prod(out_shape)), w_init=UNIFORM_INIT, name="utilities")(x)
     return out.reshape(features.shape[:-1] + out_shape)
 
   def encoder_fn(obs: jnp.ndarray) -> jnp.ndarray:
@@ -109,12 +132,18 @@ def make_networks(config: DecQNConfig, observation_shape: Tuple[int, ...], num_d
     critic_params = jax.vmap(critic.init, in_axes=(0, None))(critic_keys, features)
     return {"encoder": encoder_params, "critics": critic_params}
 
-  def apply(params: Params, obs: jnp.ndarray) -> jnp.ndarray:
-    features = encoder.apply(params["encoder"], obs)
+  def encode(params: Params, obs: jnp.ndarray) -> jnp.ndarray:
+    return encoder.apply(params["encoder"], obs)
+
+  def critics(params: Params, features: jnp.ndarray) -> jnp.ndarray:
     return jax.vmap(critic.apply, in_axes=(0, None))(params["critics"], features)
 
+  def apply(params: Params, obs: jnp.ndarray) -> jnp.ndarray:
+    return critics(params, encode(params, obs))
+
   atoms = jnp.linspace(config.v_min, config.v_max, config.num_atoms) if config.head == "c51" else None
-  return DecQNNetworks(init=init, apply=apply, layout=layout, atoms=atoms, pixels=pixels)
+  return DecQNNetworks(init=init, apply=apply, encode=encode, critics=critics, layout=layout, atoms=atoms,
+                       pixels=pixels)
 
 
 def q_values(networks: DecQNNetworks, outputs: jnp.ndarray) -> jnp.ndarray:
