@@ -52,7 +52,6 @@ def measure(n: int, root: str) -> dict:
   from decqn_acme import environments, run_state  # pylint: disable=g-import-not-at-top
   from decqn_acme.agents.decqn.builder import TABLE, DecQNBuilder  # pylint: disable=g-import-not-at-top
   from decqn_acme.agents.decqn.config import DecQNConfig  # pylint: disable=g-import-not-at-top
-  from launch.common import learner_template  # pylint: disable=g-import-not-at-top
 
   config = DecQNConfig(env="dmc:walker_walk", max_replay_size=n)
   env = environments.make_environment(config.env, 0, num_bins=config.num_bins)
@@ -78,7 +77,7 @@ def measure(n: int, root: str) -> dict:
   restored = reverb.Client(f"localhost:{server.port}").server_info()[TABLE].current_size
   server.stop()
 
-  template = learner_template(config, spec)
+  template = run_state.learner_template(config, spec)
   checkpointer = run_state.learner_checkpointer(workdir, {"agent": config.to_dict()})
   start = time.perf_counter()
   path = checkpointer.save(n, jax.device_get(template), {"counts": {"actor_steps": n}, "cache": {}})

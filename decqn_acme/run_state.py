@@ -177,6 +177,16 @@ def learner_checkpointer(workdir: str, resolved: Optional[Dict[str, Any]] = None
   return Checkpointer(os.path.join(workdir, LEARNER_CHECKPOINTS), identity(resolved) if resolved else None)
 
 
+def learner_template(config: Any, spec: Any) -> Any:
+  """A freshly initialised learner state for `config` (a DecQNConfig) and an environment spec: the structure,
+  shapes and dtypes a checkpoint must match to be loaded (cheap: initialises the parameters, compiles nothing)."""
+  import jax  # pylint: disable=g-import-not-at-top
+  from decqn_acme.agents.decqn.builder import DecQNBuilder  # pylint: disable=g-import-not-at-top
+  from decqn_acme.agents.decqn.learning import init_training_state  # pylint: disable=g-import-not-at-top
+  networks = DecQNBuilder(config).make_networks(spec)
+  return jax.device_get(init_training_state(networks, config, jax.random.PRNGKey(config.seed)))
+
+
 # --- Replay checkpoints. ------------------------------------------------------------------------------------------
 
 def replay_checkpoint_dir(workdir: str, rate_limited: bool) -> str:

@@ -70,19 +70,11 @@ def resolved_config(config: DecQNConfig, options: RunOptions, spec: specs.Enviro
                                    spec.actions.shape[0], config.num_bins)
 
 
-def learner_template(config: DecQNConfig, spec: specs.EnvironmentSpec) -> Any:
-  """A freshly initialised learner state: the structure, shapes and dtypes a checkpoint must match."""
-  import jax  # pylint: disable=g-import-not-at-top
-  from decqn_acme.agents.decqn.builder import DecQNBuilder  # pylint: disable=g-import-not-at-top
-  from decqn_acme.agents.decqn.learning import init_training_state  # pylint: disable=g-import-not-at-top
-  networks = DecQNBuilder(config).make_networks(spec)
-  return jax.device_get(init_training_state(networks, config, jax.random.PRNGKey(config.seed)))
-
-
 def start_run(config: DecQNConfig, options: RunOptions,
               spec: specs.EnvironmentSpec) -> Tuple[run_state.WorkdirLock, Optional[run_state.Checkpoint]]:
   """The workdir checks of run_state.start (ConfigError before anything is written), then config.json."""
-  return run_state.start(options.workdir, resolved_config(config, options, spec), learner_template(config, spec))
+  return run_state.start(options.workdir, resolved_config(config, options, spec),
+                         run_state.learner_template(config, spec))
 
 
 def workdir_paths(workdir: str) -> dict:

@@ -39,7 +39,6 @@ def _load_run(workdir: str):
   from acme import specs  # pylint: disable=g-import-not-at-top
   from decqn_acme import environments, run_state  # pylint: disable=g-import-not-at-top
   from decqn_acme.agents.decqn.config import DecQNConfig  # pylint: disable=g-import-not-at-top
-  from launch.common import learner_template  # pylint: disable=g-import-not-at-top
   resolved = run_state.read_config(workdir)
   if resolved is None:
     raise ConfigError(f"--workdir={workdir}: no config.json; pass the directory a decqn-train run wrote")
@@ -50,7 +49,7 @@ def _load_run(workdir: str):
                                                 extra=tuple(tuple(pair) for pair in env_options["extra"]))
   env = environments.make_environment(config.env, config.seed, num_bins=config.num_bins, options=env_options)
   try:
-    template = learner_template(config, specs.make_environment_spec(env))
+    template = run_state.learner_template(config, specs.make_environment_spec(env))
   finally:
     env.close()
   latest = run_state.learner_checkpointer(workdir, resolved).latest(template)

@@ -23,12 +23,11 @@ def template():
   """A real learner state (TrainingState of Haiku params, optax states, step, rng) for a tiny network."""
   from acme import specs
   from decqn_acme.agents.decqn.config import DecQNConfig
-  from launch.common import learner_template
   spec = specs.EnvironmentSpec(
       observations=specs.Array((5,), np.float32),
       actions=specs.BoundedArray((2,), np.int32, 0, 2), rewards=specs.Array((), np.float32),
       discounts=specs.BoundedArray((), np.float32, 0.0, 1.0))
-  return learner_template(DecQNConfig(hidden_size=16), spec)
+  return run_state.learner_template(DecQNConfig(hidden_size=16), spec)
 
 
 SETTINGS = {"agent.num_bins": 3, "agent.env": "dmc:walker_walk", "env.obs_noise": 0.0, "env.extra": {}}
