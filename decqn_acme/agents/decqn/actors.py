@@ -95,7 +95,10 @@ class DecQNActor(core.Actor):
     # Joint epsilon-greedy for the joint-action DQN baseline under the authors' semantics.
     self._joint = networks.layout.joint and exploration == "authors"
     self._rate = exploration_rate(epsilon, self._num_dims, exploration, self._joint)
-    self._greedy = jax.jit(lambda params, obs: greedy_action(networks, params, obs[None])[0])
+    if networks.numpy_greedy is not None:
+      self._greedy = networks.numpy_greedy()  # no JAX dispatch per step (NumpyGreedyPolicy)
+    else:
+      self._greedy = jax.jit(lambda params, obs: greedy_action(networks, params, obs[None])[0])
 
   @property
   def random_rate(self) -> float:

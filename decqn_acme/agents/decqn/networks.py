@@ -66,6 +66,8 @@ class DecQNNetworks:
   layout: ActionLayout
   atoms: Optional[jnp.ndarray]  # [num_atoms] support of the C51 head; None for the scalar head
   pixels: bool
+  # The same greedy action in numpy at batch 1 (state networks from make_networks; None = use `greedy_action`).
+  numpy_greedy: Optional[Callable[[], Callable[[Params, np.ndarray], np.ndarray]]] = None
 
 
 # Acme's `uniform_initializer` (acme.tf.networks), which the authors' critics and bottleneck use.
@@ -142,8 +144,11 @@ def make_networks(config: DecQNConfig, observation_shape: Tuple[int, ...], num_d
     return critics(params, encode(params, obs))
 
   atoms = jnp.linspace(config.v_min, config.v_max, config.num_atoms) if config.head == "c51" else None
-  return DecQNNetworks(init=init, apply=apply, encode=encode, critics=critics, layout=layout, atoms=atoms,
-                       pixels=pixels)
+  networks = DecQNNetworks(init=init, apply=apply, encode=encode, critics=critics, layout=layout, atoms=atoms,
+                           pixels=pixels)
+  if pixels:
+    return networks
+  return dataclasses.replace(networks, numpy_greedy=lambda: NumpyGreedyPolicy(networks))
 
 
 def q_values(networks: DecQNNetworks, outputs: jnp.ndarray) -> jnp.ndarray:
@@ -169,3 +174,54 @@ def random_shift(key: jax.Array, images: jnp.ndarray, pad: int = 4) -> jnp.ndarr
     return jax.lax.dynamic_slice(image, (offset[0], offset[1], 0), (height, width, image.shape[-1]))
 
   return jax.vmap(crop)(padded, offsets)
+
+
+class NumpyGreedyPolicy:
+  """The greedy action of a state-observation network, computed with numpy at batch 1.
+
+  Why: a jitted batch-1 call pays ~0.3-0.4 ms of JAX dispatch per environment step, more than the ~0.05 ms the
+  matmuls take. This mirrors `critic_fn` for the state torso (tests/test_actor.py checks it equals
+  `greedy_action` on real networks); pixel networks keep the jitted path (a numpy convolution is slower).
+  Parameters are converted to float32 numpy once per new parameter object.
+  """
+
+  def __init__(self, networks: DecQNNetworks):
+    if networks.pixels:
+      raise ValueError("NumpyGreedyPolicy handles state observations only")
+    self._layout = networks.layout
+    self._atoms = None if networks.atoms is None else np.asarray(networks.atoms, np.float32)
+    self._source: Any = None
+    self._weights: Optional[dict] = None
+
+  def _convert(self, params: Params) -> dict:
+    if params is not self._source:
+      self._weights = {name: {k: np.asarray(v, np.float32) for k, v in leaves.items()}
+                       for name, leaves in params["critics"].items()}
+      self._source = params
+    return self._weights
+
+  def __call__(self, params: Params, observation: np.ndarray) -> np.ndarray:
+    w = self._convert(params)
+    x = np.asarray(observation, np.float32).reshape(1, 1, -1)  # [1 (critics broadcast), 1, features]
+    linear = lambda name, h: np.matmul(h, w[name]["w"]) + w[name]["b"][:, None]
+    h = linear("linear", x)  # [C, 1, hidden]
+    y = linear("mlp/~/linear_1", np.maximum(linear("mlp/~/linear_0", h), 0.0))
+    h = h + y
+    mean = h.mean(axis=-1, keepdims=True)
+    var = np.square(h - mean).mean(axis=-1, keepdims=True)
+    h = (h - mean) / np.sqrt(var + 1e-5) * w["layer_norm"]["scale"][:, None] + w["layer_norm"]["offset"][:, None]
+    h = np.where(h > 0, h, np.expm1(np.minimum(h, 0.0)))  # elu
+    out = linear("utilities", h)[:, 0]  # [C, out_dims * out_bins (* atoms)]
+    num_critics = out.shape[0]
+    if self._atoms is None:
+      q = out.reshape(num_critics, self._layout.out_dims, self._layout.out_bins)
+    else:
+      logits = out.reshape(num_critics, self._layout.out_dims, self._layout.out_bins, -1)
+      logits = logits - logits.max(axis=-1, keepdims=True)
+      probs = np.exp(logits)
+      q = (probs / probs.sum(axis=-1, keepdims=True)) @ self._atoms
+    best = q.max(axis=0).argmax(axis=-1)  # [out_dims]
+    if not self._layout.joint:
+      return best.astype(np.int32)
+    radix = self._layout.num_bins ** np.arange(self._layout.num_dims - 1, -1, -1)
+    return ((best[0] // radix) % self._layout.num_bins).astype(np.int32)
