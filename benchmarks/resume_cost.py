@@ -62,8 +62,18 @@ def measure(n: int, root: str) -> dict:
                          checkpointer=run_state.replay_checkpointer(workdir, rate_limited=False))
   client = reverb.Client(f"localhost:{server.port}")
   fill_s = _fill(client, spec, n)
+  # A run saves the table on a helper thread while its loop keeps inserting: measure both at once.
+  import threading  # pylint: disable=g-import-not-at-top
+  done = threading.Event()
   start = time.perf_counter()
-  client.checkpoint()
+  saver = threading.Thread(target=lambda: (client.checkpoint(), done.set()))
+  saver.start()
+  inserted = 0
+  while not done.is_set() and inserted < 20000:
+    _fill(client, spec, 100)
+    inserted += 100
+  inserts_during_save_s = time.perf_counter() - start
+  saver.join()
   replay_save_s = time.perf_counter() - start
   server.stop()
   del client, server
@@ -85,7 +95,9 @@ def measure(n: int, root: str) -> dict:
   start = time.perf_counter()
   checkpointer.latest(template)
   learner_restore_s = time.perf_counter() - start
-  result = dict(items=n, restored_items=int(restored), fill_s=round(fill_s, 1), replay_save_s=round(replay_save_s, 2),
+  result = dict(items=n, restored_items=int(restored), fill_s=round(fill_s, 1),
+                inserts_per_s=round(n / fill_s), inserts_per_s_during_save=round(inserted / inserts_during_save_s),
+                replay_save_s=round(replay_save_s, 2),
                 replay_restore_s=round(replay_restore_s, 2), replay_checkpoint_mb=round(replay_bytes / 2**20, 1),
                 learner_save_s=round(learner_save_s, 3), learner_restore_s=round(learner_restore_s, 3),
                 learner_checkpoint_mb=round(os.path.getsize(path) / 2**20, 1))

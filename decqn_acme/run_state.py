@@ -20,6 +20,7 @@ import os
 import shutil
 import sys
 import tempfile
+import threading
 import time
 from typing import Any, Dict, Optional, Tuple
 
@@ -218,6 +219,47 @@ def drop_other_replay(workdir: str, rate_limited: bool) -> None:
   """After this family's first replay checkpoint, the other family's one is older than the learner: remove it, so
   a later launch of that family cannot resume a replay that no longer matches the learner."""
   shutil.rmtree(replay_checkpoint_dir(workdir, not rate_limited), ignore_errors=True)
+
+
+class ReplaySaver:
+  """Reverb checkpoints of a table on a helper thread, at most one at a time.
+
+  Saving the table takes minutes at 1e6 items on a 2-core machine (README: What a workdir guarantees); the
+  training loop keeps running meanwhile. Reverb marks a checkpoint complete only once fully written, so one cut
+  short by the process ending is never loaded: the previous one stays the latest.
+  """
+
+  def __init__(self, client: Any, workdir: str, rate_limited: bool):
+    self._client, self._workdir, self._rate_limited = client, workdir, rate_limited
+    self._thread: Optional[threading.Thread] = None
+    self.error: Optional[BaseException] = None
+
+  @property
+  def busy(self) -> bool:
+    return self._thread is not None and self._thread.is_alive()
+
+  def start(self) -> bool:
+    """Starts a checkpoint unless one is in flight; True if one started."""
+    if self.busy:
+      return False
+    self._thread = threading.Thread(target=self._save, name="replay-checkpoint", daemon=True)
+    self._thread.start()
+    return True
+
+  def _save(self) -> None:
+    try:
+      self._client.checkpoint()
+      drop_other_replay(self._workdir, self._rate_limited)
+    except Exception as error:  # pylint: disable=broad-except  (reported by wait(); the last checkpoint stays)
+      self.error = error
+
+  def wait(self) -> None:
+    """Waits for the checkpoint in flight; a KeyboardInterrupt (a second Ctrl-C) still interrupts the wait."""
+    while self.busy:
+      self._thread.join(timeout=0.5)
+    if self.error is not None:
+      error, self.error = self.error, None
+      warn(f"replay checkpoint failed ({type(error).__name__}: {error}); the previous one stays the latest")
 
 
 # --- Starting a run. ----------------------------------------------------------------------------------------------

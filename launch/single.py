@@ -56,12 +56,26 @@ def run(config: DecQNConfig, options: RunOptions, checkpoint: Optional[run_state
     print(f"[decqn] resumed from {checkpoint.path} at actor step {counter.get_counts().get('actor_steps', 0)}, "
           f"learner step {learner.num_steps}; replay table restored with {replay_size} items", flush=True)
 
-  def save() -> None:
-    """Learner + counter checkpoint, then Reverb's checkpoint of the table (its size decides the cost)."""
+  replay_saver = run_state.ReplaySaver(client, options.workdir, rate_limited=False)
+
+  def save(replay: bool = True) -> None:
+    """Learner + counter checkpoint now (a fraction of a second), then (unless `replay=False`) Reverb's checkpoint
+    of the table in the background (minutes at 1e6 items; skipped while the previous one is still written)."""
     learning_actor.wait()
     checkpointer.save(counter.get_counts().get("actor_steps", 0), learner.save(), counter.save())
-    client.checkpoint()
-    run_state.drop_other_replay(options.workdir, rate_limited=False)
+    if replay:
+      replay_saver.start()
+
+  def save_replay_now() -> None:
+    """The final replay checkpoint, waited for; a second Ctrl-C skips it (the previous one stays the latest)."""
+    replay_saver.wait()
+    size = client.server_info()[TABLE].current_size
+    replay_saver.start()
+    print(f"[decqn] saving the replay table ({size} items); Ctrl-C again to skip it", flush=True)
+    try:
+      replay_saver.wait()
+    except KeyboardInterrupt:
+      print("[decqn] replay checkpoint skipped: a resumed run uses the previous one", flush=True)
 
   def finish(status: str, **fields) -> None:
     run_state.write_status(options.workdir, status=status, learner_steps=learner.num_steps,
@@ -107,8 +121,9 @@ def run(config: DecQNConfig, options: RunOptions, checkpoint: Optional[run_state
       if time.time() - last_checkpoint >= options.checkpoint_every_seconds:
         save()
         last_checkpoint = time.time()
-    save()
+    save(replay=False)
     finish("finished")
+    save_replay_now()
   except NonFiniteLossError as error:
     print(f"[decqn] error: {error}", flush=True)
     finish("non_finite_loss", message=str(error))
@@ -116,8 +131,9 @@ def run(config: DecQNConfig, options: RunOptions, checkpoint: Optional[run_state
   except KeyboardInterrupt:
     learning_actor.wait()
     print("[decqn] interrupted: saving a checkpoint; rerun the same command to resume", flush=True)
-    save()
+    save(replay=False)
     finish("stopped")
+    save_replay_now()
     exit_code = 130
   finally:
     server.stop()
