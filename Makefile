@@ -16,7 +16,7 @@ test: setup
 	$(PY) -m pytest -q tests $(PYTEST_FLAGS)
 
 bench: setup
-	$(PY) -m launch.bench --out=bench.json
+	$(PY) -m benchmarks.bench --out=bench.json
 
 clean:
 	rm -rf .venv

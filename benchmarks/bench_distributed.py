@@ -115,7 +115,7 @@ def remote_replay_learner(env_name: str, seconds: float) -> Dict[str, float]:
   from decqn_acme.agents.decqn import learning  # pylint: disable=g-import-not-at-top
   from decqn_acme.agents.decqn.builder import DecQNBuilder  # pylint: disable=g-import-not-at-top
   from decqn_acme.agents.decqn.config import DecQNConfig  # pylint: disable=g-import-not-at-top
-  from launch.bench_utils import fill_replay, random_batch, rate  # pylint: disable=g-import-not-at-top
+  from benchmarks.bench_utils import fill_replay, random_batch, rate  # pylint: disable=g-import-not-at-top
   ctx = mp.get_context("spawn")
   address_queue, stop = ctx.Queue(), ctx.Event()
   server = ctx.Process(target=_replay_server, args=(env_name, address_queue, stop), daemon=True)

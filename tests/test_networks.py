@@ -179,3 +179,17 @@ def test_random_shift_with_zero_pad_is_identity():
   images = np.random.default_rng(0).integers(0, 256, (5, 84, 84, 9), dtype=np.uint8)
   out = random_shift(jax.random.PRNGKey(0), jnp.asarray(images), pad=0)
   np.testing.assert_array_equal(np.asarray(out), images)
+
+
+def test_bfloat16_matmuls_keep_fp32_weights_and_outputs_close_to_fp32():
+  """--matmul_dtype=bfloat16: same parameters (fp32), fp32 outputs within bf16 rounding of the fp32 network."""
+  obs = jax.random.normal(jax.random.PRNGKey(4), (8, 6))
+  fp32 = make_networks(TINY, (6,), 3)
+  bf16 = make_networks(dataclasses.replace(TINY, matmul_dtype="bfloat16"), (6,), 3)
+  params = fp32.init(jax.random.PRNGKey(0))
+  assert jax.tree_util.tree_structure(params) == jax.tree_util.tree_structure(bf16.init(jax.random.PRNGKey(0)))
+  assert all(leaf.dtype == jnp.float32 for leaf in jax.tree_util.tree_leaves(bf16.init(jax.random.PRNGKey(0))))
+  out32, out16 = np.asarray(fp32.apply(params, obs)), np.asarray(bf16.apply(params, obs))
+  assert out16.dtype == np.float32
+  assert not np.array_equal(out32, out16)  # the matmuls really ran in bf16
+  np.testing.assert_allclose(out16, out32, atol=0.05 * np.abs(out32).max())

@@ -36,6 +36,9 @@ class DecQNConfig:
   num_atoms: int = 51
   v_min: float = -150.0
   v_max: float = 150.0
+  # Dtype of the networks' matmuls: "bfloat16" = bf16 inputs/weights, fp32 accumulation and master weights
+  # (opt-in; see the README's speed section for when it pays).
+  matmul_dtype: str = "float32"
   # Pixel encoder (DrQ-v2 conv stack + bottleneck).
   bottleneck_size: int = 100
   conv_channels: int = 32
@@ -98,6 +101,7 @@ class DecQNConfig:
     _one_of("aggregation", self.aggregation, AGGREGATIONS)
     _one_of("obs", self.obs, OBSERVATIONS)
     _one_of("exploration", self.exploration, EXPLORATIONS)
+    _one_of("matmul_dtype", self.matmul_dtype, ("float32", "bfloat16"))
     if self.optimistic and self.head == "c51":
       raise ConfigError("--optimistic is defined for the scalar head only (it clips the TD error at 0); the C51 "
                         "head has no TD error to clip: use --head=scalar or drop --optimistic")

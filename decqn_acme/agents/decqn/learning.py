@@ -52,12 +52,12 @@ def init_training_state(networks: DecQNNetworks, config: DecQNConfig, key: jax.A
                        steps=jnp.zeros((), jnp.int32), rng=rng)
 
 
-def make_sgd_step(networks: DecQNNetworks, config: DecQNConfig):
-  """(state, batch) -> (state, priorities, metrics), pure and jit-compiled."""
+def make_sgd_step(networks: DecQNNetworks, config: DecQNConfig, loss=losses.decqn_loss):
+  """(state, batch) -> (state, priorities, metrics), pure and jit-compiled. `loss`: for benchmarks only."""
   optimizer = make_optimizer(config)
 
   def loss_fn(params, target_params, batch, key):
-    return losses.decqn_loss(networks, config, params, target_params, batch, key)
+    return loss(networks, config, params, target_params, batch, key)
 
   def sgd_step(state: TrainingState, batch: losses.Batch):
     rng, key = jax.random.split(state.rng)

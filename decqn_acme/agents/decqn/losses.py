@@ -122,8 +122,13 @@ def decqn_loss(networks: DecQNNetworks, config: DecQNConfig, params: Params, tar
   features_t = networks.encode(frozen, o_t)
   out_online_t = networks.critics(frozen, features_t)
   out_target_t = networks.critics(target_params, features_t)
-  bootstrap_discount = config.discount * batch.discount
+  return loss_from_outputs(networks, config, out_tm1, out_online_t, out_target_t, batch)
 
+
+def loss_from_outputs(networks: DecQNNetworks, config: DecQNConfig, out_tm1: jnp.ndarray, out_online_t: jnp.ndarray,
+                      out_target_t: jnp.ndarray, batch: Batch):
+  """The loss, priorities and metrics given the three network outputs [critics, B, dims, bins(, atoms)]."""
+  bootstrap_discount = config.discount * batch.discount
   if networks.atoms is None:
     td = scalar_td_errors(out_tm1, out_online_t, out_target_t, batch.action, batch.reward, bootstrap_discount,
                           config.aggregation)

@@ -74,20 +74,63 @@ class DecQNNetworks:
 UNIFORM_INIT = hk.initializers.VarianceScaling(0.333, "fan_out", "uniform")
 
 
-def residual_torso(x: jnp.ndarray, hidden_size: int) -> jnp.ndarray:
+MATMUL_DTYPES = {"float32": jnp.float32, "bfloat16": jnp.bfloat16}
+
+
+class Linear(hk.Linear):
+  """hk.Linear whose matmul may run in bfloat16 (fp32 weights and fp32 accumulation/output either way).
+
+  `--matmul_dtype=bfloat16` casts the layer's input and weight to bfloat16 for the dot only
+  (preferred_element_type=float32): the master weights, the bias, LayerNorm and the loss stay fp32.
+  """
+
+  def __init__(self, output_size: int, matmul_dtype: str = "float32", **kwargs):
+    super().__init__(output_size, **kwargs)
+    self._matmul_dtype = MATMUL_DTYPES[matmul_dtype]
+
+  def __call__(self, inputs: jnp.ndarray, *, precision=None) -> jnp.ndarray:
+    if self._matmul_dtype == jnp.float32:
+      return super().__call__(inputs, precision=precision)
+    input_size = inputs.shape[-1]
+    w_init = self.w_init or hk.initializers.TruncatedNormal(1.0 / np.sqrt(input_size))  # hk.Linear's default
+    w = hk.get_parameter("w", [input_size, self.output_size], jnp.float32, init=w_init)
+    out = jnp.dot(inputs.astype(self._matmul_dtype), w.astype(self._matmul_dtype),
+                  preferred_element_type=jnp.float32)
+    if self.with_bias:
+      out = out + hk.get_parameter("b", [self.output_size], jnp.float32, init=self.b_init)
+    return out
+
+
+class MLP(hk.Module):
+  """hk.nets.MLP (same parameter names) built from the Linear above."""
+
+  def __init__(self, sizes, matmul_dtype: str, w_init=None, activate_final: bool = False, name: str = "mlp"):
+    super().__init__(name=name)
+    self._layers = [Linear(size, matmul_dtype, w_init=w_init, name=f"linear_{i}") for i, size in enumerate(sizes)]
+    self._activate_final = activate_final
+
+  def __call__(self, x: jnp.ndarray) -> jnp.ndarray:
+    for i, layer in enumerate(self._layers):
+      x = layer(x)
+      if i < len(self._layers) - 1 or self._activate_final:
+        x = jax.nn.relu(x)
+    return x
+
+
+def residual_torso(x: jnp.ndarray, hidden_size: int, matmul_dtype: str = "float32") -> jnp.ndarray:
   """Linear -> LayerNorm(x + MLP[hidden, relu, hidden](x)) -> elu (one residual block, as in the paper)."""
-  x = hk.Linear(hidden_size, w_init=UNIFORM_INIT)(x)
-  y = hk.nets.MLP([hidden_size, hidden_size], activation=jax.nn.relu, w_init=UNIFORM_INIT)(x)
+  x = Linear(hidden_size, matmul_dtype, w_init=UNIFORM_INIT, name="linear")(x)
+  y = MLP([hidden_size, hidden_size], matmul_dtype, w_init=UNIFORM_INIT)(x)
   x = hk.LayerNorm(axis=-1, create_scale=True, create_offset=True)(x + y)
   return jax.nn.elu(x)
 
 
-def plain_torso(x: jnp.ndarray, hidden_size: int) -> jnp.ndarray:
+def plain_torso(x: jnp.ndarray, hidden_size: int, matmul_dtype: str = "float32") -> jnp.ndarray:
   """ReLU MLP [hidden, hidden] (the paper's 'two fully-connected layers' after the pixel encoder)."""
-  return hk.nets.MLP([hidden_size, hidden_size], activation=jax.nn.relu, activate_final=True)(x)
+  return MLP([hidden_size, hidden_size], matmul_dtype, activate_final=True)(x)
 
 
-def drq_encoder(pixels: jnp.ndarray, channels: int, bottleneck_size: int) -> jnp.ndarray:
+def drq_encoder(pixels: jnp.ndarray, channels: int, bottleneck_size: int, matmul_dtype: str = "float32") -> jnp.ndarray:
   """DrQ-v2 conv stack (first stride 2) -> Linear + LayerNorm + tanh bottleneck. pixels: uint8 [B, H, W, C].
 
   SAME padding as the authors' Sonnet encoder (DrQ-v2's PyTorch original pads nothing): 84 -> 42 x 42 x 32.
@@ -97,7 +140,7 @@ def drq_encoder(pixels: jnp.ndarray, channels: int, bottleneck_size: int) -> jnp
   for _ in range(3):
     x = jax.nn.relu(hk.Conv2D(channels, 3, stride=1, padding="SAME")(x))
   x = hk.Flatten()(x)
-  x = hk.Linear(bottleneck_size, w_init=UNIFORM_INIT)(x)
+  x = Linear(bottleneck_size, matmul_dtype, w_init=UNIFORM_INIT, name="linear")(x)
   x = hk.LayerNorm(axis=-1, create_scale=True, create_offset=True)(x)
   return jnp.tanh(x)
 
@@ -110,16 +153,16 @@ def make_networks(config: DecQNConfig, observation_shape: Tuple[int, ...], num_d
 
   def critic_fn(features: jnp.ndarray) -> jnp.ndarray:
     if pixels:
-      x = plain_torso(features, config.hidden_size)
-      out = hk.Linear(int(np.prod(out_shape)), name="utilities")(x)
+      x = plain_torso(features, config.hidden_size, config.matmul_dtype)
+      out = Linear(int(np.prod(out_shape)), config.matmul_dtype, name="utilities")(x)
     else:
-      x = residual_torso(features, config.hidden_size)
-      out = hk.Linear(int(np.prod(out_shape)), w_init=UNIFORM_INIT, name="utilities")(x)
+      x = residual_torso(features, config.hidden_size, config.matmul_dtype)
+      out = Linear(int(np.prod(out_shape)), config.matmul_dtype, w_init=UNIFORM_INIT, name="utilities")(x)
     return out.reshape(features.shape[:-1] + out_shape)
 
   def encoder_fn(obs: jnp.ndarray) -> jnp.ndarray:
     if pixels:
-      return drq_encoder(obs, config.conv_channels, config.bottleneck_size)
+      return drq_encoder(obs, config.conv_channels, config.bottleneck_size, config.matmul_dtype)
     return obs.reshape(obs.shape[:-len(observation_shape)] + (-1,)).astype(jnp.float32)
 
   encoder = hk.without_apply_rng(hk.transform(encoder_fn))
@@ -200,18 +243,21 @@ class NumpyGreedyPolicy:
       self._source = params
     return self._weights
 
+  def _critic(self, w: dict, c: int, x: np.ndarray) -> np.ndarray:
+    """Critic c's outputs for one observation x [features] (2-D BLAS calls: numpy's stacked matmul is slow)."""
+    linear = lambda name, h: h @ w[name]["w"][c] + w[name]["b"][c]
+    h = linear("linear", x)
+    h = h + linear("mlp/~/linear_1", np.maximum(linear("mlp/~/linear_0", h), 0.0))
+    mean = h.mean()
+    h = (h - mean) / np.sqrt(np.square(h - mean).mean() + 1e-5) * w["layer_norm"]["scale"][c] + \
+        w["layer_norm"]["offset"][c]
+    h = np.where(h > 0, h, np.expm1(np.minimum(h, 0.0)))  # elu
+    return linear("utilities", h)
+
   def __call__(self, params: Params, observation: np.ndarray) -> np.ndarray:
     w = self._convert(params)
-    x = np.asarray(observation, np.float32).reshape(1, 1, -1)  # [1 (critics broadcast), 1, features]
-    linear = lambda name, h: np.matmul(h, w[name]["w"]) + w[name]["b"][:, None]
-    h = linear("linear", x)  # [C, 1, hidden]
-    y = linear("mlp/~/linear_1", np.maximum(linear("mlp/~/linear_0", h), 0.0))
-    h = h + y
-    mean = h.mean(axis=-1, keepdims=True)
-    var = np.square(h - mean).mean(axis=-1, keepdims=True)
-    h = (h - mean) / np.sqrt(var + 1e-5) * w["layer_norm"]["scale"][:, None] + w["layer_norm"]["offset"][:, None]
-    h = np.where(h > 0, h, np.expm1(np.minimum(h, 0.0)))  # elu
-    out = linear("utilities", h)[:, 0]  # [C, out_dims * out_bins (* atoms)]
+    x = np.asarray(observation, np.float32).reshape(-1)
+    out = np.stack([self._critic(w, c, x) for c in range(w["linear"]["w"].shape[0])])  # [C, outputs]
     num_critics = out.shape[0]
     if self._atoms is None:
       q = out.reshape(num_critics, self._layout.out_dims, self._layout.out_bins)
