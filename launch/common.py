@@ -10,6 +10,7 @@ from decqn_acme import environments
 from decqn_acme import run_state
 from decqn_acme import video
 from decqn_acme.environments import memory
+from decqn_acme.agents.decqn import actors
 from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.errors import ConfigError
 from launch.flags import RunOptions
@@ -66,8 +67,15 @@ def check_rendering(env: dm_env.Environment) -> None:
 
 def resolved_config(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec) -> Dict[str, Any]:
   """config.json's content: what a resumed run is compared with, and whose settings every checkpoint carries."""
-  return run_state.resolved_config(config.to_dict(), options.to_dict(), spec.observations.shape,
-                                   spec.actions.shape[0], config.num_bins)
+  resolved = run_state.resolved_config(config.to_dict(), options.to_dict(), spec.observations.shape,
+                                       spec.actions.shape[0], config.num_bins)
+  # What epsilon means for this task under each exploration semantics (informational: derived, not compared).
+  num_dims = int(spec.actions.shape[0])
+  resolved["exploration"] = {
+      mode: actors.exploration_summary(config.epsilon, num_dims, config.num_bins, mode, config.algorithm == "dqn")
+      for mode in ("authors", "per_dimension")}
+  resolved["exploration"]["used"] = config.exploration
+  return resolved
 
 
 def start_run(config: DecQNConfig, options: RunOptions,

@@ -153,6 +153,12 @@ def test_dqn_baseline_explores_jointly_under_the_authors_semantics():
   # per-dimension draws at the same marginal 0.2 would give 0.008).
   np.testing.assert_allclose((~off).all(axis=1).mean(), 1 - 0.3 * (1 - 1 / 27), atol=0.025)
   np.testing.assert_allclose(off.all(axis=1).mean(), 0.3 * (2 / 3) ** 3, atol=0.02)
+  # The issue's numbers: DecQN on 6 dims at eps 0.1 leaves the greedy bin 0.012 of the time per dimension under
+  # the authors' semantics (fully greedy steps 93%), 0.067 per dimension literally (66%).
+  decqn = exploration_summary(0.1, 6, 3, "authors", joint=False)
+  assert decqn["per_dimension_non_greedy_rate"] == pytest.approx(0.0121, abs=1e-4)
+  literal = exploration_summary(0.1, 6, 3, "per_dimension", joint=False)
+  assert literal["fully_greedy_step_probability"] == pytest.approx((1 - 0.1 * 2 / 3) ** 6)
   summary = exploration_summary(0.1, 6, 3, "authors", joint=True)
   assert summary["joint"] and summary["fully_greedy_step_probability"] == pytest.approx(1 - 0.1 * (1 - 3 ** -6))
 

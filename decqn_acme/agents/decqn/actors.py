@@ -68,17 +68,15 @@ def exploration_rate(epsilon: float, num_dims: int, exploration: str, joint: boo
 
 def exploration_summary(epsilon: float, num_dims: int, num_bins: int, exploration: str, joint: bool) -> dict:
   """The behaviour policy's rates for config.json: how often a dimension is random, and fully greedy steps."""
-  joint_mode = joint and exploration == "authors"
+  joint_mode = joint and exploration == "authors"  # joint=True: the whole action is redrawn at `rate`
   rate = exploration_rate(epsilon, num_dims, exploration, joint_mode)
   random_not_greedy = (num_bins - 1) / num_bins  # a uniform draw may pick the greedy bin anyway
   if joint_mode:
-    per_dim = rate  # every dimension is redrawn together
     greedy_step = 1.0 - rate * (1.0 - 1.0 / num_bins ** num_dims)
   else:
-    per_dim = rate
     greedy_step = (1.0 - rate * random_not_greedy) ** num_dims
   return {"epsilon": epsilon, "exploration": exploration, "joint": joint_mode,
-          "per_dimension_random_rate": per_dim, "per_dimension_non_greedy_rate": per_dim * random_not_greedy,
+          "per_dimension_random_rate": rate, "per_dimension_non_greedy_rate": rate * random_not_greedy,
           "fully_greedy_step_probability": greedy_step}
 
 
