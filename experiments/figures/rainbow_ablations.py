@@ -1,5 +1,9 @@
 """Figure 'Ablations of the DecQN agent on multi-step returns, double Q-learning, and prioritized experience
-replay' (fig:ablation_components): remove one Rainbow component at a time."""
+replay' (fig:ablation_components): remove one Rainbow component at a time.
+
+`no_double_q` is what the authors' code ran for this ablation (`use_double_q=False`): ONE critic, still selecting
+the next action with the online critic and evaluating it with the target critic (README fidelity table).
+"""
 from experiments import spec
 
 FIGURE = spec.Figure(
