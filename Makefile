@@ -5,8 +5,11 @@ PYTEST_FLAGS ?=
 
 .PHONY: setup train test bench clean
 
+# ACCEL=cuda12 installs the CUDA 12 lock (requirements/lock-cuda12.txt) instead of the CPU one.
+ACCEL ?= cpu
+
 setup:
-	@bash scripts/setup_env.sh
+	@ACCEL=$(ACCEL) bash scripts/setup_env.sh
 
 # Train DecQN on dmc:walker_walk with the paper's state hyperparameters (1M actor steps, single process).
 train: setup

@@ -9,3 +9,11 @@ try:
   _gym_notices.notices.clear()
 except ImportError:  # gym without its notices package prints nothing
   pass
+
+# Pick the JAX platform before anything imports JAX (one line instead of JAX's CUDA-init warnings; see there).
+from decqn_acme import accelerator as _accelerator  # pylint: disable=wrong-import-position
+
+_notice = _accelerator.choose_platform()
+if _notice:
+  import sys as _sys  # pylint: disable=wrong-import-position
+  print(_notice, file=_sys.stderr, flush=True)

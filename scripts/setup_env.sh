@@ -5,7 +5,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 VENV=.venv
-LOCK=requirements/lock.txt
+# ACCEL=cuda12 (make setup ACCEL=cuda12): the CUDA 12 lock, identical but for the accelerator packages.
+case "${ACCEL:-cpu}" in
+  cpu) LOCK=requirements/lock.txt ;;
+  cuda12) LOCK=requirements/lock-cuda12.txt ;;
+  *) echo "error: ACCEL=${ACCEL} is not supported; allowed: cpu, cuda12" >&2; exit 2 ;;
+esac
 ACME_PIN="dm-acme==0.4.0"
 UV_PIN="uv==0.13.14"
 STAMP="$VENV/.decqn-installed"

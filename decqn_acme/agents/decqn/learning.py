@@ -145,7 +145,7 @@ class DecQNLearner(core.Learner):
     self._log_every = log_every_seconds
     self._sgd_step = make_sgd_step(networks, config)
     self._state = init_training_state(networks, config, random_key)
-    self._last_metrics: Dict[str, float] = {}
+    self._device_metrics: Optional[Dict[str, jnp.ndarray]] = None
     self._last_log_time = time.time()
     self._steps_at_last_log = 0
     self._host_steps = 0
@@ -166,22 +166,24 @@ class DecQNLearner(core.Learner):
     except queue.Empty:
       return False
     state, priorities, metrics = self._sgd_step(self._state, batch)
-    priorities, metrics = jax.device_get((priorities, metrics))
-    if not np.isfinite(metrics["loss"]):
-      raise NonFiniteLossError(f"non-finite loss {metrics['loss']} at learner step {self._host_steps + 1}; "
+    # One host transfer per step: the priorities Reverb needs and the loss (the non-finite check). The other
+    # metrics stay on the device until a log row needs them (on an accelerator every fetch is a sync).
+    priorities, loss = jax.device_get((priorities, metrics["loss"]))
+    if not np.isfinite(loss):
+      raise NonFiniteLossError(f"non-finite loss {loss} at learner step {self._host_steps + 1}; "
                                "stopping and keeping the last good checkpoint")
     self._state = state
     self._host_steps += 1
     if self._config.prioritized and self._client is not None:
       self._write_priorities(keys, priorities)
     counts = self._counter.increment(steps=1)
-    self._last_metrics = {k: float(v) for k, v in metrics.items()}
+    self._device_metrics = metrics
     now = time.time()
     if now - self._last_log_time >= self._log_every:
       rate = (self._host_steps - self._steps_at_last_log) / (now - self._last_log_time)
-      self._logger.write({"actor_steps": 0, **counts, **self._last_metrics,
+      self._logger.write({"actor_steps": 0, **counts, **self.last_metrics,
                           "learner_steps": counts.get("learner_steps", self._host_steps),
-                          "steps_per_second": rate, "sgd_steps_per_s": rate, **self._replay_stats()})
+                          "sgd_steps_per_s": rate, **self._replay_stats()})
       self._last_log_time, self._steps_at_last_log = now, self._host_steps
     return True
 
@@ -213,7 +215,10 @@ class DecQNLearner(core.Learner):
 
   @property
   def last_metrics(self) -> Dict[str, float]:
-    return dict(self._last_metrics)
+    """The newest step's metrics (fetched from the device on demand)."""
+    if self._device_metrics is None:
+      return {}
+    return {k: float(v) for k, v in jax.device_get(self._device_metrics).items()}
 
   def get_variables(self, names: List[str]) -> List[Any]:
     return [self._state.params for _ in names]
