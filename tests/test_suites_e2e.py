@@ -1,7 +1,12 @@
-"""Every suite and variant trains end to end through the real `decqn-train` command (short single-process runs),
-and a distributed launch works beyond dm_control: tiny budgets, the point is that all parts connect."""
+"""Every suite and variant trains end to end through decqn-train's own path (short single-process runs), and a
+distributed launch works beyond dm_control: tiny budgets, the point is that all parts connect.
+
+The single-process runs are TRAIN_RUNS of tests/conftest.py: trained one after the other in one background
+subprocess (tests/train_batch.py, launch.train's parse -> main per run), paying the imports once; the local_mt
+program stays a `python -m launch.train` subprocess of its own (Launchpad's threads own that process)."""
 import csv
 import os
+import pathlib
 import subprocess
 import sys
 
@@ -26,8 +31,9 @@ CASES = {
                        "--num_steps=1000"],
     "pixels": ["--env=dmc:cartpole_swingup", "--obs=pixels", "--num_steps=300",
                "--conv_channels=8", "--bottleneck_size=16"],
-    "local_mt_matrix": ["--env=matrix:two_step", "--launch=local_mt", "--num_actors=1", "--num_steps=400"],
 }
+LOCAL_MT = ["--env=matrix:two_step", "--launch=local_mt", "--num_actors=1", "--num_steps=400"]
+TRAIN_RUNS = {f"e2e_{name}": [*TINY, *args] for name, args in CASES.items()}
 
 
 def _train(workdir, args):
@@ -35,11 +41,7 @@ def _train(workdir, args):
                         capture_output=True, text=True, timeout=600, env=dict(os.environ, JAX_PLATFORMS="cpu"))
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
-def test_trains_end_to_end(name, tmp_path):
-  workdir = tmp_path / "run"
-  result = _train(workdir, CASES[name])
-  assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-4000:]
+def _check_logs(name, workdir):
   with open(workdir / "logs" / "evaluator" / "logs.csv") as f:
     rows = list(csv.DictReader(f))
   assert rows and int(rows[-1]["actor_steps"]) >= 300
@@ -48,3 +50,19 @@ def test_trains_end_to_end(name, tmp_path):
   assert learner_rows, "the learner never logged"
   if name == "metaworld":
     assert "success" in rows[0], "MetaWorld evaluations must log success"
+
+
+@pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.train_runs(f"e2e_{name}"))
+                                  for name in sorted(CASES)])
+def test_trains_end_to_end(name, train_runs):
+  result = train_runs.get(f"e2e_{name}")
+  assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-4000:]
+  assert "[decqn] done: " in result.stdout, result.stdout[-2000:]
+  _check_logs(name, pathlib.Path(result.workdir))
+
+
+def test_local_mt_matrix_trains_end_to_end(tmp_path):
+  workdir = tmp_path / "run"
+  result = _train(workdir, LOCAL_MT)
+  assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-4000:]
+  _check_logs("local_mt_matrix", workdir)

@@ -2,6 +2,7 @@
 import glob
 import io
 import os
+import pathlib
 import subprocess
 import sys
 
@@ -80,12 +81,17 @@ def _run(module, args, **env):
                         timeout=600, env=dict(os.environ, JAX_PLATFORMS="cpu", **env))
 
 
-def test_video_every_films_evaluations_and_decqn_video_films_the_checkpoint(tmp_path):
-  workdir = tmp_path / "run"
-  # 100-step episodes keep the films short; the single-process loop ends on an episode boundary (300 steps).
-  result = _run("launch.train", [f"--workdir={workdir}", "--env=gym:HalfCheetah-v5", "--max_episode_steps=100",
-                                 "--num_steps=300", "--video_every=250", *TINY])
+# 100-step episodes keep the films short; the single-process loop ends on an episode boundary (300 steps). Trained
+# in the background batch of single-process runs (tests/conftest.py), through decqn-train's own path.
+TRAIN_RUNS = {"video_halfcheetah": ["--env=gym:HalfCheetah-v5", "--max_episode_steps=100", "--num_steps=300",
+                                    "--video_every=250", *TINY]}
+
+
+@pytest.mark.train_runs("video_halfcheetah")
+def test_video_every_films_evaluations_and_decqn_video_films_the_checkpoint(tmp_path, train_runs):
+  result = train_runs.get("video_halfcheetah")
   assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-3000:]
+  workdir = pathlib.Path(result.workdir)
   videos = sorted(os.path.basename(p) for p in glob.glob(str(workdir / "videos" / "*")))
   assert videos == ["eval_000000000.mp4", "eval_000000300.mp4"], videos
   assert len(imageio.mimread(str(workdir / "videos" / videos[-1]), memtest=False)) == 101
