@@ -331,8 +331,8 @@ def final_table(figure: spec.Figure, curves, errors, metric: str) -> str:
   if results or notes:
     fmt3 = lambda v: f"{v:.3f}"  # noqa: E731
     lines += ["", "## Aggregate over tasks", "",
-              f"Per variant: IQM over (seeds x tasks) of the normalized final score, {ci} (runs resampled within "
-              f"each task); seeds per task = the runs per task in the aggregate.", ""]
+              f"Per variant: IQM over (seeds x tasks) of the normalized final score with its {ci}; the bootstrap "
+              f"resamples runs within each task. Seeds per task = the runs of each task in the aggregate.", ""]
     if results:
       lines += ["| variant | normalized IQM | IQM 95% CI | tasks | seeds per task |", "|---|---|---|---|---|"]
       lines += [f"| {a.variant} | {fmt3(a.iqm)} | {_fmt_ci(a.low, a.high, fmt3)} | {len(a.tasks)} | {a.seeds} |"
