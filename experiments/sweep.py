@@ -38,7 +38,7 @@ import sys
 import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
-from decqn_acme import run_state
+from decqn_acme import run_state as workdir_state
 from experiments import figures as figure_registry
 from experiments import spec
 
@@ -86,7 +86,7 @@ def evaluated_steps(workdir: str) -> Optional[int]:
 def run_state(workdir: str, steps: int) -> Tuple[str, Optional[int]]:
   """('finished' | 'memory-error' | 'partial' | 'new', steps reached so far) of a workdir for a budget of `steps`."""
   reached = evaluated_steps(workdir)
-  status = run_state.read_status(workdir)
+  status = workdir_state.read_status(workdir)
   sweep_status = _read_json(os.path.join(workdir, SWEEP_STATUS))
   if reached is not None and reached >= steps:
     return "finished", reached

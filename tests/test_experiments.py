@@ -314,7 +314,7 @@ def test_real_tiny_matrix_sweep_then_plot(tmp_path):
     assert cells[0] == "matrix:two_step" and cells[1] == variant
     mean, std = (float(v) for v in cells[2].split(" ± "))
     assert 0.0 <= mean <= 8.0 and std == 0.0
-    assert cells[3:] == ["1", "300", "300"]
+    assert cells[3:6] == ["1", "300", "300"]  # then the IQM columns
 
 
 def test_sweep_started_in_the_background_stops_on_sigint_and_its_run_checkpoints(tmp_path):
