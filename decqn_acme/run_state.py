@@ -185,7 +185,8 @@ def learner_template(config: Any, spec: Any) -> Any:
   from decqn_acme.agents.decqn.builder import DecQNBuilder  # pylint: disable=g-import-not-at-top
   from decqn_acme.agents.decqn.learning import init_training_state  # pylint: disable=g-import-not-at-top
   networks = DecQNBuilder(config).make_networks(spec)
-  return jax.device_get(init_training_state(networks, config, jax.random.PRNGKey(config.seed)))
+  from decqn_acme import seeding  # pylint: disable=g-import-not-at-top
+  return jax.device_get(init_training_state(networks, config, seeding.learner_key(config.seed)))
 
 
 # --- Replay checkpoints. ------------------------------------------------------------------------------------------

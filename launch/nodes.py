@@ -21,6 +21,7 @@ from acme.utils import counting
 
 from decqn_acme import environments
 from decqn_acme import run_state
+from decqn_acme import seeding
 from decqn_acme.agents.decqn.builder import DecQNBuilder
 from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.agents.decqn.learning import NonFiniteLossError
@@ -167,7 +168,7 @@ class LearnerNode:
     builder = DecQNBuilder(config)
     networks = builder.make_networks(spec)
     self._learner = builder.make_learner(
-        networks, builder.make_dataset_iterator(replay.server_address), replay, jax.random.PRNGKey(config.seed),
+        networks, builder.make_dataset_iterator(replay.server_address), replay, seeding.learner_key(config.seed),
         counter=counting.Counter(counter, "learner", time_delta=1.0),
         logger=make_logger(options.workdir, "learner", "learner_steps"),
         log_every_seconds=options.learner_log_every_seconds)
@@ -324,13 +325,13 @@ class ActorNode:
     _dump_stacks_on_sigusr2()
     learner, counter = _DeadlineClient(learner), _DeadlineClient(counter)
     builder = DecQNBuilder(config)
-    seed = config.seed * 1000 + actor_id
+    seeds = seeding.actor_seeds(config.seed, actor_id)
     self._config, self._counter = config, counter
-    actor = builder.make_actor(builder.make_networks(spec), learner, seed=seed, adder=builder.make_adder(replay))
+    actor = builder.make_actor(builder.make_networks(spec), learner, seed=seeds.actor, adder=builder.make_adder(replay))
     self._logger = make_logger(options.workdir, "actor", "actor_steps", extra={"actor_id": actor_id},
                                tensorboard_every_seconds=ACTOR_TENSORBOARD_EVERY_SECONDS)
     self._loop = EnvironmentLoop(
-        environment_factory(config, options)(seed), _StopAwareActor(actor),
+        environment_factory(config, options)(seeds.environment), _StopAwareActor(actor),
         counter=counting.Counter(counter, "actor", time_delta=0.0), logger=self._logger,
         label=f"actor_{actor_id}", observers=environments.make_observers(config.env))
 
@@ -355,10 +356,10 @@ class EvaluatorNode:
     _dump_stacks_on_sigusr2()
     learner, counter = _DeadlineClient(learner), _DeadlineClient(counter)
     builder = DecQNBuilder(config)
-    seed = config.seed * 1000 + 999_983
+    seeds = seeding.evaluator_seeds(config.seed)
     self._config, self._counter = config, counter
-    actor = builder.make_actor(builder.make_networks(spec), learner, seed=seed, evaluation=True)
-    self._evaluator = Evaluator(environment_factory(config, options)(seed), actor, counter,
+    actor = builder.make_actor(builder.make_networks(spec), learner, seed=seeds.actor, evaluation=True)
+    self._evaluator = Evaluator(environment_factory(config, options)(seeds.environment), actor, counter,
                                 make_logger(options.workdir, "evaluator", "actor_steps"), config.eval_episodes,
                                 observers=environments.make_observers(config.env),
                                 video=VideoOptions.for_workdir(options.workdir, options.video_every))

@@ -14,6 +14,7 @@ from acme.utils import counting
 
 from decqn_acme import environments
 from decqn_acme import run_state
+from decqn_acme import seeding
 from decqn_acme.agents.decqn.builder import TABLE, DecQNBuilder
 from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.agents.decqn.learning import NonFiniteLossError
@@ -33,7 +34,8 @@ def run(config: DecQNConfig, options: RunOptions, checkpoint: Optional[run_state
   paths = workdir_paths(options.workdir)
   builder = DecQNBuilder(config)
   make_env = environment_factory(config, options)
-  env, eval_env = make_env(config.seed), make_env(config.seed + 1_000_003)
+  actor_seeds, eval_seeds = seeding.actor_seeds(config.seed, 0), seeding.evaluator_seeds(config.seed)
+  env, eval_env = make_env(actor_seeds.environment), make_env(eval_seeds.environment)
   spec = specs.make_environment_spec(env)
   networks = builder.make_networks(spec)
 
@@ -44,7 +46,7 @@ def run(config: DecQNConfig, options: RunOptions, checkpoint: Optional[run_state
 
   counter = counting.Counter()
   learner = builder.make_learner(
-      networks, builder.make_dataset_iterator(address), client, jax.random.PRNGKey(config.seed),
+      networks, builder.make_dataset_iterator(address), client, seeding.learner_key(config.seed),
       counter=counting.Counter(counter, "learner", time_delta=0.0),
       logger=make_logger(options.workdir, "learner", "learner_steps"),
       log_every_seconds=options.learner_log_every_seconds)
@@ -83,7 +85,7 @@ def run(config: DecQNConfig, options: RunOptions, checkpoint: Optional[run_state
 
   start_steps = counter.get_counts().get("actor_steps", 0)
   progress = ProgressPrinter(config.num_steps, options.progress_every_seconds, start_steps=start_steps)
-  actor = builder.make_actor(networks, learner, config.seed, adder=builder.make_adder(client), update_period=1,
+  actor = builder.make_actor(networks, learner, actor_seeds.actor, adder=builder.make_adder(client), update_period=1,
                              asynchronous=False)
   learning_actor = LearningActor(actor, learner, config, start_env_steps=start_steps,
                                  start_learner_steps=learner.num_steps,
@@ -93,7 +95,7 @@ def run(config: DecQNConfig, options: RunOptions, checkpoint: Optional[run_state
   loop = EnvironmentLoop(env, learning_actor, counter=counting.Counter(counter, "actor", time_delta=0.0),
                          logger=actor_logger, label="actor",
                          observers=environments.make_observers(config.env))
-  eval_actor = builder.make_actor(networks, learner, config.seed + 1, evaluation=True, update_period=1,
+  eval_actor = builder.make_actor(networks, learner, eval_seeds.actor, evaluation=True, update_period=1,
                                   asynchronous=False)
   evaluator = Evaluator(eval_env, eval_actor, counter, make_logger(options.workdir, "evaluator", "actor_steps"),
                         config.eval_episodes, observers=environments.make_observers(config.env),

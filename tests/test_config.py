@@ -166,3 +166,16 @@ def test_from_dict_round_trip_and_unknown_keys():
   with pytest.raises(ConfigError) as info:
     DecQNConfig.from_dict({"num_binz": 3})
   assert "num_binz" in str(info.value)
+
+
+def test_seed_scheme_depends_only_on_seed_role_and_index():
+  from decqn_acme import seeding  # pylint: disable=g-import-not-at-top
+  import numpy as np  # pylint: disable=g-import-not-at-top
+  assert seeding.actor_seeds(0, 0) == seeding.actor_seeds(0, 0)  # deterministic
+  seeds = [seeding.actor_seeds(0, i) for i in range(4)] + [seeding.evaluator_seeds(0)]
+  values = [v for s in seeds for v in (s.environment, s.actor)]
+  assert len(set(values)) == len(values)  # no two roles share a stream
+  assert seeding.actor_seeds(1, 0) != seeding.actor_seeds(0, 0)
+  np.testing.assert_array_equal(seeding.learner_key(3), seeding.learner_key(3))
+  assert not np.array_equal(seeding.learner_key(3), seeding.learner_key(4))
+  assert all(0 <= v < 2 ** 32 for v in values)  # valid numpy / dm_control seeds
