@@ -124,7 +124,6 @@ def benchmark(env_name: str, seconds: float, batch_size: int, hidden_size: int, 
   for _ in range(rounds):
     for name, (fn, weight) in measurements.items():
       samples[name].append(_rate(fn, seconds * weight, warmup=1))
-  learner.flush()
   paced.wait()
   server.stop()
 

@@ -48,7 +48,7 @@ def validate(config: DecQNConfig, options: RunOptions) -> specs.EnvironmentSpec:
   finally:
     env.close()
   config.validate(num_action_dims=spec.actions.shape[0])
-  memory.check_replay_fits(spec.observations, config.max_replay_size, config.n_step)
+  memory.check_replay_fits(spec.observations, config.max_replay_size)
   return spec
 
 

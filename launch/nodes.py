@@ -320,7 +320,6 @@ class ActorNode:
 
   def __init__(self, config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec, actor_id: int,
                replay: reverb.Client, learner: Any, counter: counting.Counter, own_process: bool = True):
-    self._own_process = own_process
     _exit_on_stop(own_process)  # first: a stop during start-up must not leave this process behind
     _dump_stacks_on_sigusr2()
     learner, counter = _DeadlineClient(learner), _DeadlineClient(counter)
@@ -351,7 +350,6 @@ class EvaluatorNode:
 
   def __init__(self, config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec, learner: Any,
                counter: counting.Counter, own_process: bool = True):
-    self._own_process = own_process
     _exit_on_stop(own_process)  # first: a stop during start-up must not leave this process behind
     _dump_stacks_on_sigusr2()
     learner, counter = _DeadlineClient(learner), _DeadlineClient(counter)

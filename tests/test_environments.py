@@ -387,8 +387,8 @@ def test_obs_noise_needs_float_observations():
 # --- replay memory --------------------------------------------------------------------------------------------
 
 def test_estimate_replay_bytes():
-  assert memory.estimate_replay_bytes((84, 84, 9), np.uint8, 1000, n_step=3) == 2 * 84 * 84 * 9 * 1000
-  assert memory.estimate_replay_bytes((17,), np.float32, 10, n_step=1) == 2 * 17 * 4 * 10
+  assert memory.estimate_replay_bytes((84, 84, 9), np.uint8, 1000) == 2 * 84 * 84 * 9 * 1000
+  assert memory.estimate_replay_bytes((17,), np.float32, 10) == 2 * 17 * 4 * 10
 
 
 def test_check_replay_fits():

@@ -93,7 +93,6 @@ def test_learner_updates_priorities_of_sampled_items(setup):
   for _ in range(6):
     states.append(learner.state)
     learner.step()
-  learner.flush()
   samples = fakes.sample_items(setup.client, TABLE, 1500)
   after = {s.info.key: s.info.priority for s in samples}
   changed = {k for k, p in after.items() if p != 1.0}
@@ -128,7 +127,6 @@ def test_uniform_replay_leaves_priorities_alone():
     learner = s.make_learner()
     for _ in range(3):
       learner.step()
-    learner.flush()
     assert set(s.priorities(300).values()) == {1.0}
   finally:
     s.close()
@@ -146,7 +144,6 @@ def test_learner_reduces_td_error_on_a_fixed_batch():
     first_copy = learner.state.target_params  # the hard copy after learner step 1 (the authors' timing)
     for _ in range(59):
       learner.step()
-    learner.flush()
     assert _tree_equal(learner.state.target_params, first_copy)
     after = _mean_abs_td(s, learner.state, batch)
     assert after < 0.7 * before, (before, after)
@@ -172,7 +169,6 @@ def test_target_params_are_a_periodic_hard_copy(setup):
     else:
       assert not _tree_equal(state.target_params, state.params), f"target == online after step {step}"
       assert _tree_equal(state.target_params, last_copy), f"target moved between copies at step {step}"
-  learner.flush()
 
 
 def test_save_restore_round_trip(setup, tmp_path):
@@ -182,10 +178,11 @@ def test_save_restore_round_trip(setup, tmp_path):
   saved = learner.save()
   assert int(saved.steps) == 7
 
-  path = Checkpointer(str(tmp_path)).save(learner.num_steps, saved)
-  assert path.endswith(".pkl")
-  step, loaded = Checkpointer(str(tmp_path)).latest()
-  assert step == 7
+  path = Checkpointer(str(tmp_path)).save(learner.num_steps, saved, {"counts": {"learner_steps": 7}})
+  assert path.endswith(".npz")  # no pickles: loading cannot run code
+  latest = Checkpointer(str(tmp_path)).latest(template=setup.make_learner(seed=2).save())
+  assert latest.step == 7 and latest.counter["counts"] == {"learner_steps": 7}
+  loaded = latest.learner
 
   fresh = setup.make_learner(seed=1)
   assert not _tree_equal(fresh.state.params, saved.params)

@@ -210,9 +210,6 @@ class DecQNLearner(core.Learner):
     # wake-ups compete with XLA's multi-threaded step for the two cores.
     self._client.mutate_priorities(self._table, updates=dict(zip(keys.tolist(), priorities.tolist())))
 
-  def flush(self) -> None:
-    """Kept for callers that save or measure priorities: priority writes are synchronous, nothing is pending."""
-
   @property
   def last_metrics(self) -> Dict[str, float]:
     """The newest step's metrics (fetched from the device on demand)."""
@@ -224,7 +221,6 @@ class DecQNLearner(core.Learner):
     return [self._state.params for _ in names]
 
   def save(self) -> TrainingState:
-    self.flush()
     return jax.device_get(self._state)
 
   def restore(self, state: TrainingState) -> None:
