@@ -30,10 +30,11 @@ def test_ctrl_c_checkpoints_and_resumes(tmp_path):
 def _interrupt_and_resume(workdir, process):
   actor_log = workdir / "logs" / "actor" / "logs.csv"
   deadline = time.time() + 300
-  while time.time() < deadline and not (actor_log.exists() and len(actor_log.read_text().splitlines()) >= 3):
+  # One finished (1000-step) episode logged, past the 200-step warm-up: the learner is stepping.
+  while time.time() < deadline and not (actor_log.exists() and len(actor_log.read_text().splitlines()) >= 2):
     assert process.poll() is None, process.stdout.read()[-3000:]
     time.sleep(0.5)
-  time.sleep(1.0)  # mid-episode
+  time.sleep(1.0)  # mid-episode (the second one)
   process.send_signal(signal.SIGINT)
   output, _ = process.communicate(timeout=60)
   assert process.returncode == 130, output[-3000:]
@@ -43,10 +44,11 @@ def _interrupt_and_resume(workdir, process):
 
   with open(actor_log) as f:
     steps_at_stop = max(int(r["actor_steps"]) for r in csv.DictReader(f))
-  resumed = _start(workdir, steps_at_stop + 2000)
+  # One more 1000-step episode: past the stop, to a final evaluation.
+  resumed = _start(workdir, steps_at_stop + 1000)
   output, _ = resumed.communicate(timeout=600)
   assert resumed.returncode == 0, output[-3000:]
   assert "resumed from" in output
   with open(workdir / "logs" / "evaluator" / "logs.csv") as f:
     eval_steps = [int(r["actor_steps"]) for r in csv.DictReader(f)]
-  assert eval_steps == sorted(eval_steps) and eval_steps[-1] >= steps_at_stop + 2000, eval_steps
+  assert eval_steps == sorted(eval_steps) and eval_steps[-1] >= steps_at_stop + 1000, eval_steps
