@@ -8,7 +8,8 @@ environment (jax 0.4.30; 0 makes CPU compiles, most under a second, cacheable); 
 directory is fresh per session and removed at its end; an explicitly set JAX_COMPILATION_CACHE_DIR is left alone.
 
 Batched training runs. A test module lists short `decqn-train` command lines in a module-level dict
-`TRAIN_RUNS = {name: [flags...]}` (names unique over the suite; no --workdir, each run gets its own) and marks the
+`TRAIN_RUNS = {name: [flags...]}` (no --workdir, each run gets its own; modules using the same name must give the
+same flags, and share that one run) and marks the
 tests that read one with `@pytest.mark.train_runs(name, ...)`. Once collection is done, every run a selected test
 needs starts in ONE background subprocess (tests/train_batch.py: one after the other, each through decqn-train's own
 parse -> main path), which pays the imports once instead of once per run and trains while the tests before them run.
@@ -115,16 +116,17 @@ def pytest_collection_finish(session):
   """Starts the batch with every TRAIN_RUNS entry a selected test needs, in the order the tests need them."""
   global _BATCH
   runs: Dict[str, List[str]] = {}
-  owners: Dict[str, str] = {}
+  owners: Dict[str, str] = {}  # run name -> the module that listed it first
   for item in session.items:
     for marker in item.iter_markers("train_runs"):
       table = getattr(item.module, "TRAIN_RUNS", {})
       for name in marker.args:
         if name not in table:
           raise pytest.UsageError(f"{item.nodeid}: train_runs({name!r}) is not in its module's TRAIN_RUNS")
-        if owners.setdefault(name, item.module.__name__) != item.module.__name__:
-          raise pytest.UsageError(f"TRAIN_RUNS name {name!r} is used by {owners[name]} and {item.module.__name__}")
-        runs.setdefault(name, list(table[name]))
+        if runs.setdefault(name, list(table[name])) != list(table[name]):  # one run may serve several modules
+          raise pytest.UsageError(f"TRAIN_RUNS {name!r} of {item.module.__name__} differs from that of "
+                                  f"{owners[name]}")
+        owners.setdefault(name, item.module.__name__)
   if runs and not session.config.option.collectonly:
     _BATCH = TrainBatch(runs)
     _BATCH.start()

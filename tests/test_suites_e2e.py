@@ -18,7 +18,9 @@ TINY = ["--hidden_size=32", "--batch_size=16", "--min_replay_size=50", "--eval_e
 
 CASES = {
     "metaworld": ["--env=metaworld:door-open-v3", "--num_steps=600"],
-    "gym_halfcheetah": ["--env=gym:HalfCheetah-v5", "--num_steps=1000"],
+    # Also the run tests/test_video.py films (one run for both): 100-step episodes, a video at 0 and at the end.
+    "gym_halfcheetah": ["--env=gym:HalfCheetah-v5", "--max_episode_steps=100", "--num_steps=300",
+                        "--video_every=250"],
     "matrix_penalty_1kstep_state": ["--env=matrix:penalty", "--variant=1kstep", "--reward_space=state",
                                     "--num_steps=1000", "--k=-50"],
     "matrix_climbing_optimistic": ["--env=matrix:climbing", "--optimistic", "--num_steps=300"],
@@ -29,7 +31,8 @@ CASES = {
                                 "--n_step=1", "--num_bins=21", "--num_steps=1000"],
     "hgqn_sum_noise": ["--env=dmc:cartpole_swingup", "--aggregation=sum", "--obs_noise=0.1", "--reward_noise=0.1",
                        "--num_steps=1000"],
-    "pixels": ["--env=dmc:cartpole_swingup", "--obs=pixels", "--num_steps=300",
+    # 0.5 SGD steps per env step (the others: 2): the conv learner's steps dominate this run's time.
+    "pixels": ["--env=dmc:cartpole_swingup", "--obs=pixels", "--num_steps=300", "--samples_per_insert=8",
                "--conv_channels=8", "--bottleneck_size=16"],
 }
 LOCAL_MT = ["--env=matrix:two_step", "--launch=local_mt", "--num_actors=1", "--num_steps=400"]

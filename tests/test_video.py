@@ -15,7 +15,7 @@ from PIL import Image
 from decqn_acme import environments, video
 from decqn_acme.environments import EnvironmentOptions
 from decqn_acme.errors import ConfigError
-from tests.test_suites_e2e import TINY  # the same tiny-run flags as the suites' end-to-end runs
+from tests.test_suites_e2e import TRAIN_RUNS as E2E_RUNS
 from acme import core
 
 class _RandomBins(core.Actor):
@@ -81,15 +81,16 @@ def _run(module, args, **env):
                         timeout=600, env=dict(os.environ, JAX_PLATFORMS="cpu", **env))
 
 
-# 100-step episodes keep the films short; the single-process loop ends on an episode boundary (300 steps). Trained
-# in the background batch of single-process runs (tests/conftest.py), through decqn-train's own path.
-TRAIN_RUNS = {"video_halfcheetah": ["--env=gym:HalfCheetah-v5", "--max_episode_steps=100", "--num_steps=300",
-                                    "--video_every=250", *TINY]}
+# The gym suite's end-to-end run of tests/test_suites_e2e.py (trained once, in the background batch of
+# tests/conftest.py): 100-step episodes keep the films short; the single-process loop ends on an episode boundary
+# (300 steps); --video_every=250 films the evaluations at 0 and 300.
+TRAIN_RUNS = {"e2e_gym_halfcheetah": E2E_RUNS["e2e_gym_halfcheetah"]}
+assert {"--max_episode_steps=100", "--num_steps=300", "--video_every=250"} <= set(E2E_RUNS["e2e_gym_halfcheetah"])
 
 
-@pytest.mark.train_runs("video_halfcheetah")
+@pytest.mark.train_runs("e2e_gym_halfcheetah")
 def test_video_every_films_evaluations_and_decqn_video_films_the_checkpoint(tmp_path, train_runs):
-  result = train_runs.get("video_halfcheetah")
+  result = train_runs.get("e2e_gym_halfcheetah")
   assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-3000:]
   workdir = pathlib.Path(result.workdir)
   videos = sorted(os.path.basename(p) for p in glob.glob(str(workdir / "videos" / "*")))
