@@ -27,16 +27,16 @@ short; 2 for bad arguments (unknown figure, filter or flag); 130 when interrupte
 checkpoint; rerun the same sweep to resume).
 """
 import argparse
-import csv
 import dataclasses
 import json
 import os
-import re
 import shlex
 import signal
 import sys
 import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import pandas as pd
 
 from decqn_acme import run_state as workdir_state
 from experiments import figures as figure_registry
@@ -48,7 +48,6 @@ SWEEP_STATUS = "sweep_status.json"
 SWEEP_LOG = "sweep.log"
 EVALUATOR_CSV = os.path.join("logs", "evaluator", "logs.csv")
 DEFAULT_EVAL_EVERY = 10_000  # DecQNConfig.eval_every
-_DONE = re.compile(r"\[decqn\] done: (\d+) actor steps")
 
 
 class UsageError(ValueError):
@@ -68,19 +67,12 @@ def _read_json(path: str) -> dict:
 
 def evaluated_steps(workdir: str) -> Optional[int]:
   """The largest actor_steps of the evaluator CSV, or None when there is no evaluation yet."""
-  path = os.path.join(workdir, EVALUATOR_CSV)
-  best = None
   try:
-    with open(path, newline="") as f:
-      for row in csv.DictReader(f):
-        try:
-          steps = int(float(row.get("actor_steps", "")))
-        except ValueError:
-          continue
-        best = steps if best is None else max(best, steps)
-  except OSError:
+    steps = pd.to_numeric(pd.read_csv(os.path.join(workdir, EVALUATOR_CSV), usecols=["actor_steps"],
+                                      on_bad_lines="skip")["actor_steps"], errors="coerce").dropna()
+  except (OSError, ValueError, pd.errors.EmptyDataError):  # no file, no header or no actor_steps column yet
     return None
-  return best
+  return int(steps.max()) if len(steps) else None
 
 
 def run_state(workdir: str, steps: int) -> Tuple[str, Optional[int]]:
@@ -253,7 +245,9 @@ class _Job:
     p.seconds = time.time() - self.start
     lines = _tail_lines(self.log_path, self.offset)
     errors = [line for line in lines if line.startswith("decqn-train: error:") or line.startswith("[decqn] error:")]
-    done = [int(m.group(1)) for m in map(_DONE.search, lines) if m]
+    # The run's own status.json says how far it got (decqn-train writes it in every launch type).
+    done = workdir_state.read_status(p.workdir).get("actor_steps")
+    done = [int(done)] if done is not None else []
     state, reached = run_state(p.workdir, p.run.steps)
     p.reached = reached if reached is not None else (done[-1] if done else None)
     fields = dict(command=p.command, num_steps=p.run.steps, returncode=rc, seconds=round(p.seconds, 1))

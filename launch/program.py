@@ -15,6 +15,7 @@ import sys
 import threading
 from typing import Optional
 
+import pandas as pd
 from acme import specs
 
 from decqn_acme import run_state
@@ -144,14 +145,12 @@ def launch(config: DecQNConfig, options: RunOptions, spec: specs.EnvironmentSpec
 
 
 def _last_row(path: str) -> Optional[dict]:
+  """The newest row of a log CSV that another process is appending to (None before its first row)."""
   try:
-    with open(path) as f:
-      lines = f.read().strip().splitlines()
-  except OSError:
+    frame = pd.read_csv(path, on_bad_lines="skip")
+  except (OSError, ValueError, pd.errors.EmptyDataError):
     return None
-  if len(lines) < 2:
-    return None
-  return dict(zip(lines[0].split(","), lines[-1].split(",")))
+  return None if frame.empty else frame.iloc[-1].to_dict()
 
 
 def _report_progress(waiter: threading.Thread, config: DecQNConfig, options: RunOptions) -> None:

@@ -240,7 +240,10 @@ def test_failed_run_gives_nonzero_exit_and_summary(tmp_path, capsys, monkeypatch
   figure = figures.load("matrix_games")
   planned = sweep.plan(figure, str(root), seeds=1, tasks=["two_step"], variants=["decqn", "dqn"], max_steps=300)
   fail = [sys.executable, "-c", "import sys; print('decqn-train: error: boom'); sys.exit(3)"]
-  ok = [sys.executable, "-c", "print('[decqn] done: 300 actor steps, 0 learner steps; logs in x')"]
+  # A finished run is known by its status.json (what decqn-train writes in every launch type), not its stdout.
+  status = os.path.join(planned[1].workdir, "status.json")
+  ok = [sys.executable, "-c", f"import json, os; os.makedirs(os.path.dirname({status!r}), exist_ok=True); "
+        f"json.dump({{'status': 'finished', 'actor_steps': 300}}, open({status!r}, 'w'))"]
   planned[0].command, planned[1].command = fail, ok
   assert sweep.execute(planned, max_parallel=2, poll_seconds=0.05)
   table = sweep.summary_table(planned)
