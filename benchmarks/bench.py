@@ -5,8 +5,7 @@
   sgd_steps_per_s_bare_bf16       the step with --matmul_dtype=bfloat16
   sgd_steps_per_s_through_replay  the learner consuming from a real (in-process) Reverb table
   env_steps_per_s_bare            the raw environment with random actions
-  env_steps_per_s_actor           the actor loop: numpy policy + epsilon-greedy + NStepTransitionAdder into Reverb
-  env_steps_per_s_actor_jitted    the same loop with the previous batch-1 jitted policy
+  env_steps_per_s_actor           the actor loop: batch-1 jitted policy + epsilon-greedy + NStepTransitionAdder into Reverb
   env_steps_per_s_single_process  end to end in --launch=single pacing (one SGD step per batch/spi env steps)
 Every quantity is measured once per round, interleaved, so load drift hits all alike; reported: medians.
 Targets (issue 10): through_replay >= 0.9 x bare; single_process >= 0.8 x (batch/spi) x sgd bare.
@@ -98,10 +97,6 @@ def benchmark(env_name: str, seconds: float, batch_size: int, hidden_size: int, 
   actor = builder.make_actor(networks, learner, seed=0, adder=builder.make_adder(client), update_period=1,
                              asynchronous=False)
   actor_loop = EnvironmentLoop(make_env(1), actor, counter=counting.Counter(), logger=loggers.NoOpLogger())
-  jitted_policy = dataclasses.replace(networks, numpy_greedy=None)  # the previous batch-1 jitted policy
-  jitted_actor = builder.make_actor(jitted_policy, learner, seed=0, adder=builder.make_adder(client), update_period=1,
-                                    asynchronous=False)
-  jitted_loop = EnvironmentLoop(make_env(3), jitted_actor, counter=counting.Counter(), logger=loggers.NoOpLogger())
 
   # End to end single-process: acting + inserting + one paced SGD step per batch/spi env steps.
   paced = LearningActor(builder.make_actor(networks, learner, seed=2, adder=builder.make_adder(client),
@@ -117,7 +112,6 @@ def benchmark(env_name: str, seconds: float, batch_size: int, hidden_size: int, 
       "sgd_steps_per_s_through_replay": (through_replay, 1.0),
       "env_steps_per_s_bare": (bare_env, 0.3),
       "env_steps_per_s_actor": (lambda: actor_loop.run_episode()["episode_length"], 1.0),
-      "env_steps_per_s_actor_jitted": (lambda: jitted_loop.run_episode()["episode_length"], 1.0),
       "env_steps_per_s_single_process": (lambda: paced_loop.run_episode()["episode_length"], 2.0),
   }
   samples: Dict[str, list] = {name: [] for name in measurements}
@@ -141,7 +135,6 @@ def benchmark(env_name: str, seconds: float, batch_size: int, hidden_size: int, 
   results["ratio_actor_vs_bare_env"] = results["env_steps_per_s_actor"] / results["env_steps_per_s_bare"]
   results["ratio_sgd_vs_previous"] = results["sgd_steps_per_s_bare"] / results["sgd_steps_per_s_bare_previous"]
   results["ratio_sgd_bf16_vs_fp32"] = results["sgd_steps_per_s_bare_bf16"] / results["sgd_steps_per_s_bare"]
-  results["ratio_actor_numpy_vs_jitted"] = results["env_steps_per_s_actor"] / results["env_steps_per_s_actor_jitted"]
   results["sgd_step_ms"] = 1000.0 / results["sgd_steps_per_s_bare"]
   return results
 
@@ -158,7 +151,7 @@ def main(argv) -> None:
   targets_met = (results["ratio_through_replay_vs_bare"] >= 0.9 and
                  results["ratio_single_process_vs_sgd_bound"] >= 0.8)
   print(f"[bench] SGD step {results['sgd_step_ms']:.1f} ms (x{results['ratio_sgd_vs_previous']:.2f} vs previous, "
-        f"bf16 x{results['ratio_sgd_bf16_vs_fp32']:.2f}); actor numpy/jitted x{results['ratio_actor_numpy_vs_jitted']:.2f}",
+        f"bf16 x{results['ratio_sgd_bf16_vs_fp32']:.2f})",
         file=sys.stderr)
   print(f"[bench] through_replay/bare = {results['ratio_through_replay_vs_bare']:.3f} (target >= 0.9); "
         f"single_process/(8 x bare) = {results['ratio_single_process_vs_sgd_bound']:.3f} (target >= 0.8); "

@@ -10,7 +10,7 @@ from decqn_acme.agents.decqn.actors import exploration_rate, exploration_summary
 from decqn_acme.agents.decqn.actors import DecQNActor, ParameterClient
 from decqn_acme.agents.decqn.builder import DecQNBuilder
 from decqn_acme.agents.decqn.config import DecQNConfig
-from decqn_acme.agents.decqn.networks import ActionLayout, DecQNNetworks, greedy_action
+from decqn_acme.agents.decqn.networks import ActionLayout, DecQNNetworks
 
 import fakes
 
@@ -70,26 +70,6 @@ def test_greedy_with_real_network_and_builder():
     action = actor.select_action(obs)
     np.testing.assert_array_equal(action, q.max(axis=0).argmax(axis=-1))
     spec.actions.validate(action)
-
-
-@pytest.mark.parametrize("overrides", [{}, {"head": "c51", "num_atoms": 5, "v_min": -2.0, "v_max": 2.0},
-                                       {"algorithm": "dqn"}, {"num_critics": 1, "double_q": False}])
-def test_numpy_policy_equals_the_jitted_greedy_action(overrides):
-  """The actor's batch-1 numpy forward pass picks the same action as the jitted network on every observation."""
-  config = dataclasses.replace(DecQNConfig(hidden_size=32), **overrides).validate()
-  networks = DecQNBuilder(config).make_networks(fakes.environment_spec(obs_shape=(6,), num_dims=3))
-  assert networks.numpy_greedy is not None
-  policy = networks.numpy_greedy()
-  jitted = jax.jit(lambda p, o: greedy_action(networks, p, o))
-  for seed in range(3):
-    params = networks.init(jax.random.PRNGKey(seed))
-    # Scale the output layer up so the utilities spread and near-ties (float rounding) cannot decide.
-    params["critics"]["utilities"] = jax.tree_util.tree_map(lambda x: 50.0 * x, params["critics"]["utilities"])
-    obs = np.random.default_rng(seed).normal(size=(64, 6)).astype(np.float32)
-    expected = np.asarray(jitted(params, obs))
-    got = np.stack([policy(params, o) for o in obs])
-    assert got.dtype == np.int32
-    np.testing.assert_array_equal(got, expected)
 
 
 @pytest.mark.parametrize("exploration", ["per_dimension", "authors"])

@@ -6,8 +6,8 @@ them, so each dimension independently takes a uniformly random bin with probabil
     eps' = (eps / dims) / (1 - eps + eps / dims)
 (0.018 on 6 dims at eps 0.1, 1/3 on 2 dims at eps 0.5), and the joint-action DQN baseline is ordinary
 epsilon-greedy over its bins ** dims actions. `exploration="per_dimension"` reads the paper's text literally: each
-dimension random with probability eps (DecQN and DQN alike). Sampling is numpy, not rlax/distrax: a batch-1
-policy pays JAX dispatch per call, and these are a few random draws.
+dimension random with probability eps (DecQN and DQN alike). Sampling is numpy, not rlax/distrax: these are a few
+random draws per step, and a second jitted call per step would cost more than they do.
 """
 import concurrent.futures
 from typing import Optional
@@ -93,10 +93,9 @@ class DecQNActor(core.Actor):
     # Joint epsilon-greedy for the joint-action DQN baseline under the authors' semantics.
     self._joint = networks.layout.joint and exploration == "authors"
     self._rate = exploration_rate(epsilon, self._num_dims, exploration, self._joint)
-    if networks.numpy_greedy is not None:
-      self._greedy = networks.numpy_greedy()  # no JAX dispatch per step (NumpyGreedyPolicy)
-    else:
-      self._greedy = jax.jit(lambda params, obs: greedy_action(networks, params, obs[None])[0])
+    # A jitted batch-1 call (0.19 ms at hidden 512 here); a numpy forward pass was measured slower (0.27 ms):
+    # at this size the matmuls, not JAX's dispatch, are the cost.
+    self._greedy = jax.jit(lambda params, obs: greedy_action(networks, params, obs[None])[0])
 
   @property
   def random_rate(self) -> float:

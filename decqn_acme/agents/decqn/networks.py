@@ -66,8 +66,6 @@ class DecQNNetworks:
   layout: ActionLayout
   atoms: Optional[jnp.ndarray]  # [num_atoms] support of the C51 head; None for the scalar head
   pixels: bool
-  # The same greedy action in numpy at batch 1 (state networks from make_networks; None = use `greedy_action`).
-  numpy_greedy: Optional[Callable[[], Callable[[Params, np.ndarray], np.ndarray]]] = None
 
 
 # Acme's `uniform_initializer` (acme.tf.networks), which the authors' critics and bottleneck use.
@@ -187,11 +185,8 @@ def make_networks(config: DecQNConfig, observation_shape: Tuple[int, ...], num_d
     return critics(params, encode(params, obs))
 
   atoms = jnp.linspace(config.v_min, config.v_max, config.num_atoms) if config.head == "c51" else None
-  networks = DecQNNetworks(init=init, apply=apply, encode=encode, critics=critics, layout=layout, atoms=atoms,
-                           pixels=pixels)
-  if pixels:
-    return networks
-  return dataclasses.replace(networks, numpy_greedy=lambda: NumpyGreedyPolicy(networks))
+  return DecQNNetworks(init=init, apply=apply, encode=encode, critics=critics, layout=layout, atoms=atoms,
+                       pixels=pixels)
 
 
 def q_values(networks: DecQNNetworks, outputs: jnp.ndarray) -> jnp.ndarray:
@@ -218,56 +213,3 @@ def random_shift(key: jax.Array, images: jnp.ndarray, pad: int = 4) -> jnp.ndarr
 
   return jax.vmap(crop)(padded, offsets)
 
-
-class NumpyGreedyPolicy:
-  """The greedy action of a state-observation network, computed with numpy at batch 1.
-
-  Why: a jitted batch-1 call pays ~0.3-0.4 ms of JAX dispatch per environment step, more than the ~0.05 ms the
-  matmuls take. This mirrors `critic_fn` for the state torso (tests/test_actor.py checks it equals
-  `greedy_action` on real networks); pixel networks keep the jitted path (a numpy convolution is slower).
-  Parameters are converted to float32 numpy once per new parameter object.
-  """
-
-  def __init__(self, networks: DecQNNetworks):
-    if networks.pixels:
-      raise ValueError("NumpyGreedyPolicy handles state observations only")
-    self._layout = networks.layout
-    self._atoms = None if networks.atoms is None else np.asarray(networks.atoms, np.float32)
-    self._source: Any = None
-    self._weights: Optional[dict] = None
-
-  def _convert(self, params: Params) -> dict:
-    if params is not self._source:
-      self._weights = {name: {k: np.asarray(v, np.float32) for k, v in leaves.items()}
-                       for name, leaves in params["critics"].items()}
-      self._source = params
-    return self._weights
-
-  def _critic(self, w: dict, c: int, x: np.ndarray) -> np.ndarray:
-    """Critic c's outputs for one observation x [features] (2-D BLAS calls: numpy's stacked matmul is slow)."""
-    linear = lambda name, h: h @ w[name]["w"][c] + w[name]["b"][c]
-    h = linear("linear", x)
-    h = h + linear("mlp/~/linear_1", np.maximum(linear("mlp/~/linear_0", h), 0.0))
-    mean = h.mean()
-    h = (h - mean) / np.sqrt(np.square(h - mean).mean() + 1e-5) * w["layer_norm"]["scale"][c] + \
-        w["layer_norm"]["offset"][c]
-    h = np.where(h > 0, h, np.expm1(np.minimum(h, 0.0)))  # elu
-    return linear("utilities", h)
-
-  def __call__(self, params: Params, observation: np.ndarray) -> np.ndarray:
-    w = self._convert(params)
-    x = np.asarray(observation, np.float32).reshape(-1)
-    out = np.stack([self._critic(w, c, x) for c in range(w["linear"]["w"].shape[0])])  # [C, outputs]
-    num_critics = out.shape[0]
-    if self._atoms is None:
-      q = out.reshape(num_critics, self._layout.out_dims, self._layout.out_bins)
-    else:
-      logits = out.reshape(num_critics, self._layout.out_dims, self._layout.out_bins, -1)
-      logits = logits - logits.max(axis=-1, keepdims=True)
-      probs = np.exp(logits)
-      q = (probs / probs.sum(axis=-1, keepdims=True)) @ self._atoms
-    best = q.max(axis=0).argmax(axis=-1)  # [out_dims]
-    if not self._layout.joint:
-      return best.astype(np.int32)
-    radix = self._layout.num_bins ** np.arange(self._layout.num_dims - 1, -1, -1)
-    return ((best[0] // radix) % self._layout.num_bins).astype(np.int32)
