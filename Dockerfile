@@ -28,6 +28,7 @@ COPY setup.py Makefile ./
 COPY scripts/ scripts/
 COPY decqn_acme/ decqn_acme/
 COPY launch/ launch/
+COPY benchmarks/ benchmarks/
 COPY experiments/ experiments/
 COPY tests/ tests/
 COPY pytest.ini ./
