@@ -43,7 +43,8 @@ REPLAY_FAMILIES = {False: "single", True: "distributed"}
 RESUMABLE_AGENT_FIELDS = frozenset({"num_steps", "eval_every", "eval_episodes", "variable_update_period"})
 
 
-def _read_json(path: str) -> dict:
+def read_json(path: str) -> dict:
+  """A JSON object file's content; {} when it is missing, unreadable or not an object."""
   try:
     with open(path) as f:
       value = json.load(f)
@@ -79,7 +80,7 @@ class WorkdirLock:
     try:
       fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
-      holder = _read_json(self.path)
+      holder = read_json(self.path)
       os.close(self._fd)
       self._fd = None
       raise ConfigError(
@@ -159,7 +160,7 @@ def write_status(workdir: str, **status: Any) -> None:
 
 
 def read_status(workdir: str) -> dict:
-  return _read_json(os.path.join(workdir, STATUS_FILE))
+  return read_json(os.path.join(workdir, STATUS_FILE))
 
 
 def clear_status(workdir: str) -> None:

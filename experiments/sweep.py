@@ -56,14 +56,6 @@ class UsageError(ValueError):
 
 # --- Reading a workdir. -------------------------------------------------------------------------------------------
 
-def _read_json(path: str) -> dict:
-  try:
-    with open(path) as f:
-      value = json.load(f)
-    return value if isinstance(value, dict) else {}
-  except (OSError, ValueError):
-    return {}
-
 
 def evaluated_steps(workdir: str) -> Optional[int]:
   """The largest actor_steps of the evaluator CSV, or None when there is no evaluation yet."""
@@ -79,7 +71,7 @@ def run_state(workdir: str, steps: int) -> Tuple[str, Optional[int]]:
   """('finished' | 'memory-error' | 'partial' | 'new', steps reached so far) of a workdir for a budget of `steps`."""
   reached = evaluated_steps(workdir)
   status = workdir_state.read_status(workdir)
-  sweep_status = _read_json(os.path.join(workdir, SWEEP_STATUS))
+  sweep_status = workdir_state.read_json(os.path.join(workdir, SWEEP_STATUS))
   if reached is not None and reached >= steps:
     return "finished", reached
   if status.get("status") == "finished":
@@ -225,7 +217,7 @@ class _Job:
     self.planned = planned
     os.makedirs(planned.workdir, exist_ok=True)
     self.log_path = os.path.join(planned.workdir, SWEEP_LOG)
-    previous = _read_json(os.path.join(planned.workdir, SWEEP_STATUS)).get("command")
+    previous = workdir_state.read_json(os.path.join(planned.workdir, SWEEP_STATUS)).get("command")
     if previous and previous[1:] != planned.command[1:]:
       print(f"[sweep] warning: {planned.run.relpath()}: resuming with a different command than last time:\n"
             f"  before: {shlex.join(previous)}\n  now:    {shlex.join(planned.command)}", flush=True)
