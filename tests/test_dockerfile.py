@@ -91,7 +91,7 @@ def test_parser_continuations_env_forms_and_copy():
 
 def test_setup_packages_of_this_repo():
   with open(os.path.join(REPO_ROOT, "setup.py")) as f:
-    assert check_dockerfile.setup_packages(f.read()) == ["decqn_acme", "experiments", "launch"]
+    assert check_dockerfile.setup_packages(f.read()) == ["benchmarks", "decqn_acme", "experiments", "launch"]
 
 
 def test_static_checks_fail_on_a_bad_dockerfile(tmp_path, capsys):
