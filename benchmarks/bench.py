@@ -11,10 +11,7 @@ Every quantity is measured once per round, interleaved, so load drift hits all a
 Targets (issue 10): through_replay >= 0.9 x bare; single_process >= 0.8 x (batch/spi) x sgd bare.
 """
 import dataclasses
-import json
-import os
 import sys
-import time
 from typing import Callable, Dict
 
 import jax
@@ -32,6 +29,7 @@ from decqn_acme.agents.decqn.config import DecQNConfig
 from decqn_acme.local_layout import LearningActor
 from benchmarks.previous_step import previous_decqn_loss
 from benchmarks.bench_utils import fill_replay as _fill, random_batch as _random_batch, rate as _rate
+from benchmarks.bench_utils import write_report as _write_report
 
 flags.DEFINE_string("env", "dmc:walker_walk", "Task to benchmark on.")
 flags.DEFINE_float("seconds", 6.0, "Seconds per measurement and round.")
@@ -143,11 +141,7 @@ def main(argv) -> None:
   del argv
   results = benchmark(FLAGS.env, FLAGS.seconds, FLAGS.batch_size, FLAGS.hidden_size, FLAGS.samples_per_insert,
                       FLAGS.rounds)
-  text = json.dumps(results, indent=2)
-  print(text)
-  os.makedirs(os.path.dirname(os.path.abspath(FLAGS.out)), exist_ok=True)
-  with open(FLAGS.out, "w") as f:
-    f.write(text + "\n")
+  _write_report(results, FLAGS.out)
   targets_met = (results["ratio_through_replay_vs_bare"] >= 0.9 and
                  results["ratio_single_process_vs_sgd_bound"] >= 0.8)
   print(f"[bench] SGD step {results['sgd_step_ms']:.1f} ms (x{results['ratio_sgd_vs_previous']:.2f} vs previous, "

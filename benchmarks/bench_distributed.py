@@ -9,7 +9,6 @@
 Targets (issue #3): 2 actors >= 1.7 x 1 actor; local_mp learner >= 0.9 x bare.
 """
 import csv
-import json
 import multiprocessing as mp
 import os
 import subprocess
@@ -183,10 +182,8 @@ def main(argv) -> None:
     results.update(local_mp_run(FLAGS.env, FLAGS.local_mp_steps))
     results["ratio_local_mp_learner_vs_bare"] = (
         results["local_mp_learner_sgd_steps_per_s"] / results["sgd_steps_per_s_bare"])
-  text = json.dumps(results, indent=2)
-  print(text)
-  with open(FLAGS.out, "w") as f:
-    f.write(text + "\n")
+  from benchmarks.bench_utils import write_report  # pylint: disable=g-import-not-at-top
+  write_report(results, FLAGS.out)
 
 
 def run() -> None:

@@ -1,6 +1,8 @@
 """Measurement helpers shared by the benchmark commands (no flags here: each command defines its own)."""
+import json
+import os
 import time
-from typing import Callable
+from typing import Any, Callable, Dict
 
 import numpy as np
 import reverb
@@ -18,6 +20,15 @@ def rate(fn: Callable[[], int], seconds: float, warmup: int = 3) -> float:
   while time.perf_counter() - start < seconds:
     done += fn()
   return done / (time.perf_counter() - start)
+
+
+def write_report(results: Dict[str, Any], out: str) -> None:
+  """Prints a benchmark's results as JSON and writes them to `out` (its folder created if needed)."""
+  text = json.dumps(results, indent=2)
+  print(text)
+  os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+  with open(out, "w") as f:
+    f.write(text + "\n")
 
 
 def random_batch(spec: specs.EnvironmentSpec, batch_size: int, rng: np.random.Generator) -> losses.Batch:

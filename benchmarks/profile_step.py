@@ -16,9 +16,6 @@ Why not jax.profiler: its traces need TensorBoard's profile plugin, which this s
 separately answers the same question (which part to cut) with what is installed.
 """
 import dataclasses
-import json
-import os
-import time
 from typing import Callable, Dict
 
 import jax
@@ -27,6 +24,7 @@ import numpy as np
 import optax
 from absl import app, flags
 
+from benchmarks.bench_utils import rate, write_report
 from benchmarks.previous_step import previous_decqn_loss
 from decqn_acme.agents.decqn import learning, losses
 from decqn_acme.agents.decqn.config import DecQNConfig
@@ -45,12 +43,10 @@ FLAGS = flags.FLAGS
 
 def _timed(fn: Callable[[], object], seconds: float) -> float:
   """Milliseconds per call of fn (which blocks until its result is ready)."""
-  fn()
-  calls, start = 0, time.perf_counter()
-  while time.perf_counter() - start < seconds:
+  def one_call() -> int:
     fn()
-    calls += 1
-  return (time.perf_counter() - start) / calls * 1000.0
+    return 1
+  return 1000.0 / rate(one_call, seconds, warmup=1)
 
 
 def profile(obs_dim: int, num_dims: int, hidden_size: int, batch_size: int, rounds: int, seconds: float,
@@ -135,11 +131,7 @@ def main(argv) -> None:
   del argv
   result = profile(FLAGS.obs_dim, FLAGS.num_dims, FLAGS.hidden_size, FLAGS.batch_size, FLAGS.rounds, FLAGS.seconds,
                    FLAGS.matmul_dtype)
-  text = json.dumps(result, indent=2)
-  print(text)
-  os.makedirs(os.path.dirname(os.path.abspath(FLAGS.out)), exist_ok=True)
-  with open(FLAGS.out, "w") as f:
-    f.write(text + "\n")
+  write_report(result, FLAGS.out)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ from typing import AbstractSet, Any, Dict, Mapping, Optional
 
 from decqn_acme import environments
 from decqn_acme.agents.decqn.config import DecQNConfig
+from decqn_acme.errors import ConfigError
 
 # Bins per task where the paper's task table fixes them (dim(A) = bins ** agents): the two-step game has 2 x 2
 # joint actions (dim(A) = 4); the penalty and climbing games 3 x 3 (dim(A) = 9, the global default of 3).
@@ -63,7 +64,6 @@ def resolve(values: Mapping[str, Any], explicit: AbstractSet[str],
   if resolved.get("head") == "c51" and not {"v_min", "v_max"} <= set(explicit):
     half_width = c51_support(resolved["env"], resolved.get("discount", DecQNConfig.discount), options)
     if half_width is None:
-      from decqn_acme.errors import ConfigError  # pylint: disable=g-import-not-at-top
       raise ConfigError(f"--head=c51 on {resolved['env']}: this suite's rewards have no known bound, so no C51 "
                         "support can be derived; set both --v_min and --v_max")
     default("v_min", -half_width)

@@ -11,7 +11,7 @@ from decqn_acme import run_state
 from decqn_acme import video
 from decqn_acme.environments import memory
 from decqn_acme.agents.decqn import actors
-from decqn_acme.agents.decqn.config import DecQNConfig
+from decqn_acme.agents.decqn.config import EXPLORATIONS, DecQNConfig
 from decqn_acme.errors import ConfigError
 from launch.flags import RunOptions
 
@@ -73,7 +73,7 @@ def resolved_config(config: DecQNConfig, options: RunOptions, spec: specs.Enviro
   num_dims = int(spec.actions.shape[0])
   resolved["exploration"] = {
       mode: actors.exploration_summary(config.epsilon, num_dims, config.num_bins, mode, config.algorithm == "dqn")
-      for mode in ("authors", "per_dimension")}
+      for mode in EXPLORATIONS}
   resolved["exploration"]["used"] = config.exploration
   return resolved
 

@@ -56,6 +56,11 @@ class ParameterClient:
       self._future = self._executor.submit(self._fetch)
 
 
+def explores_jointly(joint_layout: bool, exploration: str) -> bool:
+  """The joint-action DQN baseline redraws its whole action at once under the authors' semantics."""
+  return joint_layout and exploration == "authors"
+
+
 def exploration_rate(epsilon: float, num_dims: int, exploration: str, joint: bool = False) -> float:
   """Probability that one dimension (joint=True: the whole joint action) is replaced by a uniform random choice."""
   if exploration == "per_dimension" or joint:
@@ -68,7 +73,7 @@ def exploration_rate(epsilon: float, num_dims: int, exploration: str, joint: boo
 
 def exploration_summary(epsilon: float, num_dims: int, num_bins: int, exploration: str, joint: bool) -> dict:
   """The behaviour policy's rates for config.json: how often a dimension is random, and fully greedy steps."""
-  joint_mode = joint and exploration == "authors"  # joint=True: the whole action is redrawn at `rate`
+  joint_mode = explores_jointly(joint, exploration)  # the whole action is redrawn at `rate`
   rate = exploration_rate(epsilon, num_dims, exploration, joint_mode)
   random_not_greedy = (num_bins - 1) / num_bins  # a uniform draw may pick the greedy bin anyway
   if joint_mode:
@@ -90,16 +95,11 @@ class DecQNActor(core.Actor):
     self._rng = np.random.default_rng(seed)
     self._num_dims = networks.layout.num_dims
     self._num_bins = networks.layout.num_bins
-    # Joint epsilon-greedy for the joint-action DQN baseline under the authors' semantics.
-    self._joint = networks.layout.joint and exploration == "authors"
+    self._joint = explores_jointly(networks.layout.joint, exploration)
     self._rate = exploration_rate(epsilon, self._num_dims, exploration, self._joint)
     # A jitted batch-1 call (0.19 ms at hidden 512 here); a numpy forward pass was measured slower (0.27 ms):
     # at this size the matmuls, not JAX's dispatch, are the cost.
     self._greedy = jax.jit(lambda params, obs: greedy_action(networks, params, obs[None])[0])
-
-  @property
-  def random_rate(self) -> float:
-    return self._rate
 
   def select_action(self, observation) -> np.ndarray:
     action = np.asarray(self._greedy(self._parameters.params, observation), dtype=np.int32)

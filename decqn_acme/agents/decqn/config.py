@@ -10,6 +10,7 @@ from decqn_acme.errors import ConfigError
 
 HEADS = ("scalar", "c51")
 EXPLORATIONS = ("authors", "per_dimension")
+MATMUL_DTYPES = ("float32", "bfloat16")
 ALGORITHMS = ("decqn", "dqn")
 AGGREGATIONS = ("mean", "sum", "none")
 OBSERVATIONS = ("state", "pixels")
@@ -101,7 +102,7 @@ class DecQNConfig:
     _one_of("aggregation", self.aggregation, AGGREGATIONS)
     _one_of("obs", self.obs, OBSERVATIONS)
     _one_of("exploration", self.exploration, EXPLORATIONS)
-    _one_of("matmul_dtype", self.matmul_dtype, ("float32", "bfloat16"))
+    _one_of("matmul_dtype", self.matmul_dtype, MATMUL_DTYPES)
     if self.optimistic and self.head == "c51":
       raise ConfigError("--optimistic is defined for the scalar head only (it clips the TD error at 0); the C51 "
                         "head has no TD error to clip: use --head=scalar or drop --optimistic")

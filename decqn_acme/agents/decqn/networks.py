@@ -72,9 +72,6 @@ class DecQNNetworks:
 UNIFORM_INIT = hk.initializers.VarianceScaling(0.333, "fan_out", "uniform")
 
 
-MATMUL_DTYPES = {"float32": jnp.float32, "bfloat16": jnp.bfloat16}
-
-
 class Linear(hk.Linear):
   """hk.Linear whose matmul may run in bfloat16 (fp32 weights and fp32 accumulation/output either way).
 
@@ -84,7 +81,7 @@ class Linear(hk.Linear):
 
   def __init__(self, output_size: int, matmul_dtype: str = "float32", **kwargs):
     super().__init__(output_size, **kwargs)
-    self._matmul_dtype = MATMUL_DTYPES[matmul_dtype]
+    self._matmul_dtype = getattr(jnp, matmul_dtype)  # one of config.MATMUL_DTYPES: jnp.float32 | jnp.bfloat16
 
   def __call__(self, inputs: jnp.ndarray, *, precision=None) -> jnp.ndarray:
     if self._matmul_dtype == jnp.float32:
